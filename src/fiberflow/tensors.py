@@ -1,8 +1,8 @@
 """Tensor algebra on batches: projectors, symmetrization, rotation, Mandel notation, validation.
 
 Conventions (shared/DESIGN.md section 1): second-order tensors are arrays shaped ``(..., 3, 3)``,
-fourth-order tensors ``(..., 3, 3, 3, 3)``; ``(AA[B])_ij = AA_ijkl B_kl``. Mandel notation orders the
-components ``(11, 22, 33, 23, 13, 12)`` and scales the shear ones by ``sqrt(2)``, so that
+fourth-order tensors ``(..., 3, 3, 3, 3)``; ``(AA[B])_ij = AA_ijkl B_kl``. Mandel notation orders
+the components ``(11, 22, 33, 23, 13, 12)`` and scales the shear ones by ``sqrt(2)``, so that
 ``A:B == mandel(A) . mandel(B)`` and ``mandel4(AA) @ mandel(B) == mandel(AA[B])`` for tensors with
 minor symmetries.
 """
@@ -39,11 +39,12 @@ def as_batch(x: ArrayLike, tail: tuple[int, ...], name: str) -> Array:
     """
     arr = np.asarray(x, dtype=float)
     if arr.ndim < len(tail) or arr.shape[arr.ndim - len(tail) :] != tail:
-        raise ValueError(f"{name} must have shape (..., {', '.join(map(str, tail))}), got {arr.shape}")
+        want = ", ".join(map(str, tail))
+        raise ValueError(f"{name} must have shape (..., {want}), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         idx = tuple(int(i) for i in bad[: arr.ndim - len(tail)])
-        raise ValueError(f"{name} has a non-finite entry at batch index {idx}")
+        raise ValueError(f"{name} has a non-finite entry{_where(idx)}")
     return arr
 
 
@@ -166,6 +167,10 @@ def _first_bad(mask: Array) -> tuple[int, ...]:
     return tuple(int(i) for i in np.argwhere(mask)[0])
 
 
+def _where(i: tuple[int, ...]) -> str:
+    return f" at batch index {i}" if i else ""
+
+
 def check_orientation(A: ArrayLike, tol: float = 1e-8, name: str = "A") -> Array:
     """Validate a batch of second-order orientation tensors and return it as a float array.
 
@@ -178,24 +183,24 @@ def check_orientation(A: ArrayLike, tol: float = 1e-8, name: str = "A") -> Array
     if np.any(asym > tol):
         i = _first_bad(asym > tol)
         raise ValueError(
-            f"{name} is not symmetric at batch index {i}: max |A - A^T| = {asym[i]:.3e} > {tol:g}"
+            f"{name} is not symmetric{_where(i)}: max |A - A^T| = {asym[i]:.3e} > {tol:g}"
         )
     tr = np.trace(A, axis1=-2, axis2=-1)
     if np.any(np.abs(tr - 1.0) > tol):
         i = _first_bad(np.abs(tr - 1.0) > tol)
-        raise ValueError(f"{name} has trace {tr[i]!r} != 1 at batch index {i} (tolerance {tol:g})")
+        raise ValueError(f"{name} has trace {tr[i]!r} != 1{_where(i)} (tolerance {tol:g})")
     lam_min = np.linalg.eigvalsh(A)[..., 0]
     if np.any(lam_min < -tol):
         i = _first_bad(lam_min < -tol)
         raise ValueError(
-            f"{name} has a negative eigenvalue {lam_min[i]:.3e} at batch index {i}"
+            f"{name} has a negative eigenvalue {lam_min[i]:.3e}{_where(i)}"
             f" (expected >= -{tol:g}: an orientation tensor is positive semi-definite)"
         )
     return A
 
 
 def check_velocity_gradient(L: ArrayLike, name: str = "L") -> Array:
-    """Validate a batch of velocity gradients ``L_ij = du_i/dx_j``: shape ``(..., 3, 3)``, finite."""
+    """Validate a batch of velocity gradients ``L_ij = du_i/dx_j``: shape (..., 3, 3), finite."""
     return as_batch(L, (3, 3), name)
 
 

@@ -1,0 +1,538 @@
+"""Evolution of the second-order orientation tensor ``A`` in a flow with velocity gradient ``L``.
+
+Conventions (shared/DESIGN.md section 1-2): ``L_ij = du_i/dx_j``, ``D = sym(L)``, ``W = skw(L)``,
+``gdot = sqrt(2 D:D)``; arrays are batches ``(..., 3, 3)``. Every right-hand side has the signature
+``f(A, L, *, closure="IBOF", **params) -> dA/dt`` and shares the hydrodynamic (Jeffery) part
+
+    ``HD = (W A - A W) + xi (D A + A D - 2 AA[D])``,
+
+with ``AA[D]`` from ``fiberflow.closures.contract`` (never forming ``AA``). Parameter names and
+conventions are those of fiberoripy 1.4 (``xi, Ci, kappa, Cm, alpha, beta, D1, D2, D3``; the same
+``gdot = sqrt(2 D:D)``, the same ``W = (L - L^T)/2``), so its ODEs are an oracle without conversion.
+
+``integrate`` is a batched embedded Runge-Kutta 8(5,3) scheme (DOP853) with per-point error control
+(each point has its own step size; with a callable ``L(t)`` all points share the step). ``step``
+is classical RK4 (order 4) with automatic substeps, for the FE time loop.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.integrate._ivp import dop853_coefficients as _d853
+
+from fiberflow.closures import closure_name, contract
+from fiberflow.tensors import Array, check_orientation, check_velocity_gradient
+
+__all__ = ["MODELS", "jeffery", "folgar_tucker", "rsc", "iard_rpr", "mrd", "integrate", "step"]
+
+_EYE = np.eye(3)
+
+
+def _s(c: ArrayLike) -> Array:
+    """Scalar (or per-point) parameter broadcast against ``(..., 3, 3)``."""
+    return np.asarray(c, dtype=float)[..., None, None]
+
+
+def _T(X: Array) -> Array:
+    return np.swapaxes(X, -1, -2)
+
+
+def _kinematics(L: Array | tuple[Array, Array, Array]) -> tuple[Array, Array, Array]:
+    """``D = sym(L)``, ``W = skw(L)``, ``gdot = sqrt(2 D:D)`` (eq. 22 of the paper; fiberoripy's G).
+
+    A tuple ``(D, W, gdot)`` (precomputed by the integrator for a constant ``L``) passes through.
+    """
+    if isinstance(L, tuple):
+        return L
+    LT = _T(L)
+    D = 0.5 * (L + LT)
+    W = 0.5 * (L - LT)
+    return D, W, np.sqrt(2.0 * np.einsum("...ij,...ij->...", D, D))
+
+
+def _hd(A: Array, D: Array, W: Array, xi: ArrayLike, closure: str) -> Array:
+    """Jeffery's hydrodynamic part ``(W A - A W) + xi (D A + A D - 2 AA[D])`` (Jeffery 1922)."""
+    WA = W @ A
+    DA = D @ A
+    return WA + _T(WA) + _s(xi) * (DA + _T(DA) - 2.0 * contract(A, D, closure, validate=False))
+
+
+def _diffusion(A: Array, C: Array, closure: str) -> Array:
+    """Anisotropic rotary diffusion term ``2C - 2 tr(C) A - 5 (C A + A C) + 10 AA[C]``
+    (Phelps & Tucker 2009, J. Non-Newt. Fluid Mech. 156:165; used by iARD and MRD)."""
+    CA = C @ A
+    trC = C[..., 0, 0] + C[..., 1, 1] + C[..., 2, 2]
+    return (
+        2.0 * C
+        - 2.0 * _s(trC) * A
+        - 5.0 * (CA + _T(CA))
+        + 10.0 * contract(A, C, closure, validate=False)
+    )
+
+
+def _eig_desc(A: Array) -> tuple[Array, Array]:
+    """Eigenvalues (descending) and eigenvectors (columns) of a batch of symmetric ``A``."""
+    w, R = np.linalg.eigh(A)
+    return w[..., ::-1], R[..., ::-1]
+
+
+# ------------------------------------------------------------------------------------------------
+# Right-hand sides on prepared arrays (no validation): the integrators call these.
+# ------------------------------------------------------------------------------------------------
+def _jeffery(A: Array, L: Array, *, xi: ArrayLike = 1.0, closure: str = "IBOF") -> Array:
+    D, W, _ = _kinematics(L)
+    return _hd(A, D, W, xi, closure)
+
+
+def _folgar_tucker(
+    A: Array, L: Array, *, xi: ArrayLike = 1.0, Ci: ArrayLike = 0.01, closure: str = "IBOF"
+) -> Array:
+    D, W, g = _kinematics(L)
+    return _hd(A, D, W, xi, closure) + 2.0 * _s(np.asarray(Ci) * g) * (_EYE - 3.0 * A)
+
+
+def _rsc(
+    A: Array,
+    L: Array,
+    *,
+    xi: ArrayLike = 1.0,
+    Ci: ArrayLike = 0.01,
+    kappa: ArrayLike = 1.0,
+    closure: str = "IBOF",
+) -> Array:
+    D, W, g = _kinematics(L)
+    WA, DA = W @ A, D @ A
+    AD = contract(A, D, closure, validate=False)
+    lam, R = _eig_desc(A)
+    # (LL - MM:AA)[D] = sum_i P_i (lam_i e_i.D e_i - e_i.AA[D] e_i), P_i = e_i e_i (eigenprojectors)
+    dD = np.einsum("...ki,...kl,...li->...i", R, D, R)
+    dX = np.einsum("...ki,...kl,...li->...i", R, AD, R)
+    corr = np.einsum("...ki,...i,...li->...kl", R, lam * dD - dX, R)
+    T4D = AD + _s(1.0 - np.asarray(kappa)) * corr
+    return (
+        WA
+        + _T(WA)
+        + _s(xi) * (DA + _T(DA) - 2.0 * T4D)
+        + 2.0 * _s(np.asarray(kappa) * np.asarray(Ci) * g) * (_EYE - 3.0 * A)
+    )
+
+
+def _iard_rpr(
+    A: Array,
+    L: Array,
+    *,
+    xi: ArrayLike = 1.0,
+    Ci: ArrayLike = 0.0,
+    Cm: ArrayLike = 0.0,
+    alpha: ArrayLike = 0.0,
+    beta: ArrayLike = 0.0,
+    closure: str = "IBOF",
+) -> Array:
+    D, W, g = _kinematics(L)
+    D2 = D @ D
+    n2 = np.sqrt(0.5 * np.einsum("...ij,...ij->...", D2, D2))
+    # D2 / ||D2|| is undefined at rest (D = 0); there gdot = 0 and the term vanishes anyway.
+    Dn = D2 / _s(np.where(n2 > 0.0, n2, 1.0))
+    Dr = _s(Ci) * (_EYE - _s(Cm) * Dn)
+    dA = _hd(A, D, W, xi, closure) + _s(g) * _diffusion(A, Dr, closure)
+    # RPR: retard the eigenvalue rates of the iARD rate (Tseng, Chang & Hsu 2013)
+    _, R = _eig_desc(A)
+    ld = np.einsum("...ki,...kl,...li->...i", R, dA, R)
+    l0, l1, l2 = ld[..., 0], ld[..., 1], ld[..., 2]
+    a, b = np.asarray(alpha, dtype=float), np.asarray(beta, dtype=float)
+    iok = np.stack(
+        [
+            a * (l0 - b * (l0**2 + 2.0 * l1 * l2)),
+            a * (l1 - b * (l1**2 + 2.0 * l0 * l2)),
+            a * (l2 - b * (l2**2 + 2.0 * l0 * l1)),
+        ],
+        axis=-1,
+    )
+    return dA - np.einsum("...ki,...i,...li->...kl", R, iok, R)
+
+
+def _mrd(
+    A: Array,
+    L: Array,
+    *,
+    xi: ArrayLike = 1.0,
+    Ci: ArrayLike = 0.0,
+    D1: ArrayLike = 1.0,
+    D2: ArrayLike = 0.8,
+    D3: ArrayLike = 0.15,
+    closure: str = "IBOF",
+) -> Array:
+    D, W, g = _kinematics(L)
+    _, R = _eig_desc(A)
+    dhat = np.stack(np.broadcast_arrays(*(np.asarray(d, dtype=float) for d in (D1, D2, D3))), -1)
+    C = _s(Ci) * np.einsum("...ki,...i,...li->...kl", R, dhat, R)
+    return _hd(A, D, W, xi, closure) + _s(g) * _diffusion(A, C, closure)
+
+
+_RHS: dict[str, Callable[..., Array]] = {
+    "jeffery": _jeffery,
+    "folgar_tucker": _folgar_tucker,
+    "rsc": _rsc,
+    "iard_rpr": _iard_rpr,
+    "mrd": _mrd,
+}
+
+
+# ------------------------------------------------------------------------------------------------
+# Validation
+# ------------------------------------------------------------------------------------------------
+def _prepare(A: ArrayLike, L: ArrayLike) -> tuple[Array, Array]:
+    A = check_orientation(A, name="A")
+    L = check_velocity_gradient(L, name="L")
+    try:
+        shape = np.broadcast_shapes(A.shape, L.shape)
+    except ValueError as err:
+        raise ValueError(f"A {A.shape} and L {L.shape} do not broadcast") from err
+    return np.broadcast_to(A, shape), np.broadcast_to(L, shape)
+
+
+def _check_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    allowed = [
+        p for p in inspect.signature(_RHS[name]).parameters if p not in ("A", "L", "closure")
+    ]
+    bad = sorted(set(params) - set(allowed))
+    if bad:
+        raise TypeError(f"model {name!r} got unknown parameter(s) {bad}; allowed: {allowed}")
+    for k, v in params.items():
+        if not np.all(np.isfinite(np.asarray(v, dtype=float))):
+            raise ValueError(f"parameter {k} of model {name!r} is not finite: {v!r}")
+    return params
+
+
+def _model_name(model: str) -> str:
+    key = model.lower() if isinstance(model, str) else model
+    if key not in _RHS:
+        raise ValueError(f"unknown model {model!r}; allowed: {', '.join(_RHS)}")
+    return key
+
+
+def _public(name: str, A: ArrayLike, L: ArrayLike, closure: str, params: dict[str, Any]) -> Array:
+    key = closure_name(closure)
+    _check_params(name, params)
+    A, L = _prepare(A, L)
+    return _RHS[name](A, L, closure=key, **params)
+
+
+# ------------------------------------------------------------------------------------------------
+# Public right-hand sides
+# ------------------------------------------------------------------------------------------------
+def jeffery(A: ArrayLike, L: ArrayLike, *, xi: float = 1.0, closure: str = "IBOF") -> Array:
+    """Jeffery's equation ``dA/dt = (W A - A W) + xi (D A + A D - 2 AA[D])``.
+
+    Jeffery 1922, Proc. R. Soc. A 102:161, in tensor form (Advani & Tucker 1987, J. Rheol. 31:751).
+    ``xi = (r_e^2 - 1) / (r_e^2 + 1)`` is the shape factor of a spheroid of aspect ratio ``r_e``.
+    """
+    return _public("jeffery", A, L, closure, {"xi": xi})
+
+
+def folgar_tucker(
+    A: ArrayLike, L: ArrayLike, *, xi: float = 1.0, Ci: float = 0.01, closure: str = "IBOF"
+) -> Array:
+    """Folgar-Tucker model, the paper's eq. 22 (Folgar & Tucker 1984, J. Reinf. Plast. Compos.
+    3:98):
+
+    ``dA/dt = (W A - A W) + xi (D A + A D - 2 AA[D]) + 2 Ci gdot (I - 3 A)``,
+    ``gdot = sqrt(2 D:D)``.
+    """
+    return _public("folgar_tucker", A, L, closure, {"xi": xi, "Ci": Ci})
+
+
+def rsc(
+    A: ArrayLike,
+    L: ArrayLike,
+    *,
+    xi: float = 1.0,
+    Ci: float = 0.01,
+    kappa: float = 1.0,
+    closure: str = "IBOF",
+) -> Array:
+    """Reduced strain closure (Wang, O'Gara & Tucker 2008, J. Rheol. 52:1179, eq. 30):
+
+    ``dA/dt = (W A - A W) + xi (D A + A D - 2 [AA + (1 - kappa)(LL - MM:AA)][D])
+    + 2 kappa Ci gdot (I - 3 A)``, ``LL = sum_i lam_i e_i^4``, ``MM = sum_i e_i^4`` from the
+    eigenpairs ``(lam_i, e_i)`` of ``A``. ``kappa = 1`` is Folgar-Tucker.
+    """
+    return _public("rsc", A, L, closure, {"xi": xi, "Ci": Ci, "kappa": kappa})
+
+
+def iard_rpr(
+    A: ArrayLike,
+    L: ArrayLike,
+    *,
+    xi: float = 1.0,
+    Ci: float = 0.0,
+    Cm: float = 0.0,
+    alpha: float = 0.0,
+    beta: float = 0.0,
+    closure: str = "IBOF",
+) -> Array:
+    """iARD-RPR model (Tseng, Chang & Hsu 2013, J. Rheol. 57:1597; iARD objective form 2016,
+    J. Rheol. 60:215), as in fiberoripy:
+
+    ``Dr = Ci (I - Cm D^2 / ||D^2||)``, ``||X|| = sqrt(X:X / 2)``;
+    ``Adot_iARD = HD + gdot (2 Dr - 2 tr(Dr) A - 5 (Dr A + A Dr) + 10 AA[Dr])``;
+    RPR: ``dA/dt = Adot_iARD - R diag(IOK) R^T``,
+    ``IOK_i = alpha (ld_i - beta (ld_i^2 + 2 ld_j ld_k))``
+    with ``ld = diag(R^T Adot_iARD R)`` in the eigenframe ``R`` of ``A`` (eigenvalues descending).
+    """
+    params = {"xi": xi, "Ci": Ci, "Cm": Cm, "alpha": alpha, "beta": beta}
+    return _public("iard_rpr", A, L, closure, params)
+
+
+def mrd(
+    A: ArrayLike,
+    L: ArrayLike,
+    *,
+    xi: float = 1.0,
+    Ci: float = 0.0,
+    D1: float = 1.0,
+    D2: float = 0.8,
+    D3: float = 0.15,
+    closure: str = "IBOF",
+) -> Array:
+    """Moldflow rotational diffusion (Bakharev, Yu, Speight & Wang 2018, ANTEC), as in fiberoripy:
+
+    ``C = Ci R diag(D1, D2, D3) R^T`` (``R``: eigenvectors of ``A``, eigenvalues descending),
+    ``dA/dt = HD + gdot (2 C - 2 tr(C) A - 5 (C A + A C) + 10 AA[C])``.
+    """
+    return _public("mrd", A, L, closure, {"xi": xi, "Ci": Ci, "D1": D1, "D2": D2, "D3": D3})
+
+
+MODELS: dict[str, Callable[..., Array]] = {
+    "jeffery": jeffery,
+    "folgar_tucker": folgar_tucker,
+    "rsc": rsc,
+    "iard_rpr": iard_rpr,
+    "mrd": mrd,
+}
+
+
+# ------------------------------------------------------------------------------------------------
+# Integrators
+# ------------------------------------------------------------------------------------------------
+# Dormand & Prince 8(5,3) (Hairer, Norsett & Wanner, Solving ODEs I, 2nd ed. 1993, "DOP853"): the
+# tableau is taken from scipy, whose DOP853 implementation uses the same coefficients.
+_NS = _d853.N_STAGES
+_A8 = _d853.A[:_NS, :_NS]
+_B8 = _d853.B
+_C8 = _d853.C[:_NS]
+_E3 = _d853.E3
+_E5 = _d853.E5
+
+
+def _lin(coef: Array, K: list[Array]) -> Array:
+    return sum(c * k for c, k in zip(coef, K, strict=False) if c != 0.0)
+
+
+def _rk_stages(f: Callable[[Array, Array], Array], t: Array, y: Array, h: Array, k0: Array):
+    """One DOP853 step from ``(t, y)`` with per-point ``h`` (shape ``(n,)``); returns the new
+    state, the 5th- and 3rd-order error estimates (scaled by 1/h) and ``f(t + h, y_new)``."""
+    K = [k0]
+    hh = h[:, None, None]
+    for s in range(1, _NS):
+        K.append(f(t + _C8[s] * h, y + hh * _lin(_A8[s, :s], K)))
+    y_new = y + hh * _lin(_B8, K)
+    K.append(f(t + h, y_new))
+    return y_new, _lin(_E5, K), _lin(_E3, K), K[-1]
+
+
+def _error_norm(h: Array, e5: Array, e3: Array, scale: Array) -> Array:
+    """Per-point DOP853 error norm (Hairer et al. 1993, II.10; as scipy's ``DOP853``)."""
+    n5 = np.sum((e5 / scale) ** 2, axis=(1, 2))
+    n3 = np.sum((e3 / scale) ** 2, axis=(1, 2))
+    den = n5 + 0.01 * n3
+    return np.where(den > 0.0, h * n5 / np.sqrt(np.where(den > 0.0, den, 1.0) * 9.0), 0.0)
+
+
+def _dopri(
+    f: Callable[[Array, Array], Array],
+    y0: Array,
+    t_out: Array,
+    rtol: float,
+    atol: float,
+    shared: bool,
+) -> Array:
+    """Batched DOP853 on ``y0`` ``(n, 3, 3)``; ``f(t, y)`` with ``t`` shape ``(n,)``.
+
+    Each point has its own step size and error test (``shared``: one step for all, accepted only
+    when every point passes). The step is clipped to land on every output time.
+    """
+    n = y0.shape[0]
+    out = np.empty((len(t_out), n, 3, 3))
+    out[0] = y0
+    idx = np.arange(n)  # active points
+    t = np.full(n, t_out[0])
+    y = y0.copy()
+    k = np.ones(n, dtype=int)  # next output index per point
+    f0 = f(t, y)
+    scale = atol + rtol * np.abs(y)
+    d0 = np.sqrt(np.mean((y / scale) ** 2, axis=(1, 2)))
+    d1 = np.sqrt(np.mean((f0 / scale) ** 2, axis=(1, 2)))
+    h = np.where((d0 > 1e-5) & (d1 > 1e-5), 0.01 * d0 / np.maximum(d1, 1e-300), 1e-6)
+    h = np.minimum(h, t_out[-1] - t_out[0])
+    while idx.size:
+        target = t_out[k]
+        h = np.minimum(h, target - t)
+        if shared:
+            h[:] = h.min()
+        y_new, e5, e3, f_new = _rk_stages(f, t, y, h, f0)
+        scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
+        en = _error_norm(h, e5, e3, scale)
+        ok = en <= 1.0
+        if shared:
+            ok[:] = ok.all()
+        fac = np.clip(0.9 * np.maximum(en, 1e-10) ** -0.125, 0.2, 10.0)
+        fac = np.where(ok, fac, np.minimum(fac, 1.0))
+        hit = ok & (h >= target - t)
+        t = np.where(ok, np.where(hit, target, t + h), t)
+        y = np.where(ok[:, None, None], y_new, y)
+        f0 = np.where(ok[:, None, None], f_new, f0)
+        out[k[hit], idx[hit]] = y[hit]
+        k = k + hit
+        h = h * fac
+        if np.any(h[~ok] < 1e-14 * np.maximum(1.0, np.abs(t[~ok]))):
+            raise RuntimeError("integrate: step size underflow (stiff or invalid state)")
+        live = k < len(t_out)
+        if not live.all():
+            idx, t, y, k, f0, h = idx[live], t[live], y[live], k[live], f0[live], h[live]
+            f = _restrict(f, live)
+    return out
+
+
+def _restrict(f: Callable[[Array, Array], Array], live: Array) -> Callable[[Array, Array], Array]:
+    """Drop finished points from a right-hand side that carries per-point data."""
+    return f.restrict(live) if hasattr(f, "restrict") else f
+
+
+class _PointRHS:
+    """``f(t, y)`` for a batch of points, each with its own constant ``L`` (restrictable)."""
+
+    def __init__(
+        self, rhs: Callable[..., Array], kin: tuple[Array, Array, Array], kw: dict[str, Any]
+    ) -> None:
+        self.rhs, self.kin, self.kw = rhs, kin, kw
+
+    def __call__(self, t: Array, y: Array) -> Array:
+        return self.rhs(y, self.kin, **self.kw)
+
+    def restrict(self, live: Array) -> _PointRHS:
+        kw = {k: (v[live] if np.ndim(v) else v) for k, v in self.kw.items()}
+        return _PointRHS(self.rhs, tuple(x[live] for x in self.kin), kw)
+
+
+def _flat_params(params: dict[str, Any], batch: tuple[int, ...]) -> dict[str, Any]:
+    """Per-point parameters are flattened with the batch; scalars stay scalars."""
+    n = int(np.prod(batch))
+    return {
+        k: (np.broadcast_to(np.asarray(v, float), batch).reshape(n) if np.ndim(v) else v)
+        for k, v in params.items()
+    }
+
+
+def integrate(
+    A0: ArrayLike,
+    L: ArrayLike | Callable[[float], ArrayLike],
+    t: ArrayLike,
+    model: str = "folgar_tucker",
+    closure: str = "IBOF",
+    *,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    **params: Any,
+) -> Array:
+    """Integrate ``dA/dt = model(A, L)`` for homogeneous flows; returns ``(len(t),) + A0.shape``
+    (``A0``'s batch broadcast with that of a constant ``L``).
+
+    ``L`` is a constant batch ``(..., 3, 3)`` broadcasting against ``A0`` or a callable ``L(t)``.
+    Batched DOP853 (Dormand-Prince 8(5,3), Hairer, Norsett & Wanner 1993) with error control per
+    point (``|err_i| <= atol + rtol |A_i|``, the norm of scipy's ``DOP853``); with a constant
+    ``L`` each point takes its own steps, with a callable ``L(t)`` the step is shared.
+    ``t`` must be increasing; ``t[0]`` is the time of ``A0``. The right-hand sides return exactly
+    symmetric rates, so ``A`` stays exactly symmetric (the antisymmetric part is an unstable mode of
+    the 9-component ODE, which is what makes a plain 9-component integration drift).
+    """
+    name = _model_name(model)
+    key = closure_name(closure)
+    _check_params(name, params)
+    A0 = check_orientation(A0, name="A0")
+    t_out = np.asarray(t, dtype=float)
+    if t_out.ndim != 1 or t_out.size < 1 or not np.all(np.isfinite(t_out)):
+        raise ValueError(f"t must be a finite 1-D array of times, got shape {t_out.shape}")
+    if np.any(np.diff(t_out) <= 0.0):
+        raise ValueError("t must be strictly increasing")
+    if not (rtol > 0.0 and atol > 0.0):
+        raise ValueError(f"rtol and atol must be positive, got {rtol}, {atol}")
+    rhs = _RHS[name]
+    if callable(L):
+        L0 = check_velocity_gradient(L(t_out[0]), name="L(t)")
+        batch = np.broadcast_shapes(A0.shape, L0.shape)[:-2]
+        kw = _flat_params(params, batch)
+        n = int(np.prod(batch))
+
+        def f(tt: Array, y: Array) -> Array:
+            Lt = check_velocity_gradient(L(float(tt[0])), name="L(t)")
+            return rhs(y, np.broadcast_to(Lt, batch + (3, 3)).reshape(n, 3, 3), closure=key, **kw)
+
+        shared = True
+    else:
+        Lc = check_velocity_gradient(L, name="L")
+        batch = np.broadcast_shapes(A0.shape, Lc.shape)[:-2]
+        n = int(np.prod(batch))
+        Lf = np.broadcast_to(Lc, batch + (3, 3)).reshape(n, 3, 3)
+        f = _PointRHS(rhs, _kinematics(Lf), {**_flat_params(params, batch), "closure": key})
+        shared = False
+    y0 = np.broadcast_to(A0, batch + (3, 3)).reshape(n, 3, 3).copy()
+    if t_out.size == 1:
+        return y0.reshape((1,) + batch + (3, 3))
+    out = _dopri(f, y0, t_out, rtol, atol, shared)
+    return out.reshape((len(t_out),) + batch + (3, 3))
+
+
+def step(
+    A: ArrayLike,
+    L: ArrayLike,
+    dt: float,
+    model: str = "folgar_tucker",
+    closure: str = "IBOF",
+    *,
+    max_strain: float = 0.02,
+    **params: Any,
+) -> Array:
+    """Advance every point by ``dt`` under its own ``L`` (held constant over the step).
+
+    Classical fourth-order Runge-Kutta (order 4, Kutta 1901) with ``m`` equal substeps, ``m`` the
+    smallest integer with ``max|L| dt / m <= max_strain`` (``|L|`` the Frobenius norm, max over
+    the batch), so the local error is ``O((|L| dt / m)^5)``. Returns the batch ``A`` after ``dt``.
+    """
+    name = _model_name(model)
+    key = closure_name(closure)
+    _check_params(name, params)
+    A, L = _prepare(A, L)
+    dt = float(dt)
+    if not np.isfinite(dt) or dt < 0.0:
+        raise ValueError(f"dt must be finite and >= 0, got {dt}")
+    if not (max_strain > 0.0):
+        raise ValueError(f"max_strain must be positive, got {max_strain}")
+    rate = float(np.sqrt(np.max(np.einsum("...ij,...ij->...", L, L), initial=0.0)))
+    m = max(1, int(np.ceil(rate * dt / max_strain)))
+    h = dt / m
+    rhs = _RHS[name]
+    kin = _kinematics(L)
+    y = np.array(A, dtype=float)
+    for _ in range(m):
+        k1 = rhs(y, kin, closure=key, **params)
+        k2 = rhs(y + 0.5 * h * k1, kin, closure=key, **params)
+        k3 = rhs(y + 0.5 * h * k2, kin, closure=key, **params)
+        k4 = rhs(y + h * k3, kin, closure=key, **params)
+        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y
