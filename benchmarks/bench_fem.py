@@ -1,0 +1,93 @@
+"""Time and peak memory per FE squeeze step against the number of DOFs.
+
+One "step" of the Lagrangian squeeze driver with the tensorial model (paper A0, beta = 99, no-slip
+plates, symmetric half mesh): closure + Mandel viscosity, assembly, linear solve, orientation
+update. Each size runs in its own subprocess so that the peak RSS is that of the size alone.
+Two steps are timed: the first (with the factorization) and the second (the iterative solver
+reuses the factor; the direct solver refactors).
+
+    .venv/bin/python benchmarks/bench_fem.py                      # default sizes, both solvers
+    .venv/bin/python benchmarks/bench_fem.py --maxh 2.2 1.5 --solver iterative
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+
+def one(maxh: float, solver: str, bc: str) -> dict:
+    import numpy as np
+
+    from fiberflow import orientation
+    from fiberflow.fem.squeeze import SqueezeFE, _model, paper_A0
+
+    t0 = time.perf_counter()
+    from fiberflow.fem.mesh import cylinder_mesh
+
+    cm = cylinder_mesh(maxh=maxh)
+    vm = _model("tensorial", None, None)
+    fe = SqueezeFE(cm, vm, bc=bc, closure="IBOF", orientation=None, solver=solver, graddiv=100.0,
+                   friction=1e-6, nl_tol=1e-6, max_nonlinear=30, picard_steps=2,
+                   min_jacobian=0.05, eta_ref=1e5, linear_tol=1e-8)  # fmt: skip
+    setup = time.perf_counter() - t0
+    A = np.broadcast_to(paper_A0(), (fe.ne, 3, 3)).copy()
+    rows = []
+    for k in range(2):
+        t1 = time.perf_counter()
+        fe.S.set_viscosity(fe.viscosity(A, None))
+        tv = time.perf_counter() - t1
+        fe.S.set_plate_velocity(0.5)
+        r = fe.S.residual()
+        info = fe.S.correct(r)
+        L = fe.element_L()
+        t2 = time.perf_counter()
+        A = orientation.step(A, L, 0.03, "folgar_tucker", "IBOF", xi=1.0, Ci=0.01)
+        to = time.perf_counter() - t2
+        rows.append({"step": k, "total_s": time.perf_counter() - t1, "viscosity_s": tv,
+                     "assembly_s": info.assembly_seconds, "solve_s": info.seconds,
+                     "iterations": info.iterations, "orientation_s": to})  # fmt: skip
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB (ru_maxrss in KiB)
+    return {"maxh": maxh, "ndof": fe.S.ndof, "ne": fe.ne, "solver": fe.S.solver, "bc": bc,
+            "setup_s": setup, "steps": rows, "peak_GiB": peak}  # fmt: skip
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--maxh", type=float, nargs="*", default=[2.2, 1.5, 1.15])
+    p.add_argument("--solver", nargs="*", default=["direct", "iterative"])
+    p.add_argument("--bc", default="noslip")
+    p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--json", default=None)
+    a = p.parse_args()
+    if a.one:
+        print(json.dumps(one(a.maxh[0], a.solver[0], a.bc)))
+        return
+    out = []
+    print(f"{'solver':9s} {'maxh':>5s} {'ndof':>8s} {'step1 s':>8s} {'step2 s':>8s} "
+          f"{'asm s':>6s} {'its':>4s} {'peak GiB':>8s}")  # fmt: skip
+    for solver in a.solver:
+        for h in a.maxh:
+            cmd = [sys.executable, __file__, "--one", "--maxh", str(h), "--solver", solver,
+                   "--bc", a.bc]  # fmt: skip
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                print(f"{solver:9s} {h:5.2f} failed: {res.stderr.strip().splitlines()[-1:]}")
+                continue
+            d = json.loads(res.stdout.strip().splitlines()[-1])
+            out.append(d)
+            s1, s2 = d["steps"]
+            print(f"{solver:9s} {h:5.2f} {d['ndof']:8d} {s1['total_s']:8.1f} {s2['total_s']:8.1f} "
+                  f"{s2['assembly_s']:6.2f} {s2['iterations']:4d} {d['peak_GiB']:8.2f}",
+                  flush=True)  # fmt: skip
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

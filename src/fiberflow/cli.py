@@ -1,0 +1,563 @@
+"""The ``fiberflow`` command line.
+
+Exit codes: 0 success; 1 the run finished but a claim failed or a study errored; 2 bad usage or an
+invalid case file; 3 a component this command needs is not installed or not written yet; 4 the
+computation itself failed; 130 interrupted by Ctrl-C (a checkpoint is kept where the run
+supports it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+EXIT_OK = 0
+EXIT_CLAIMS = 1
+EXIT_USAGE = 2
+EXIT_UNAVAILABLE = 3
+EXIT_FAILED = 4
+EXIT_INTERRUPTED = 130
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console()
+
+
+def _err(msg: str) -> None:
+    print(f"fiberflow: error: {msg}", file=sys.stderr)
+
+
+# ----------------------------------------------------------------------------------------- demo
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Run the built-in orientation + viscosity demo, print a table, save a plot."""
+    from rich.table import Table
+
+    from fiberflow import demo
+
+    if not args.rs > 0.0:
+        _err(f"--rs must be a positive number (R_s = 1 + beta), got {args.rs!r}")
+        return EXIT_USAGE
+    try:
+        res = demo.run(Path(args.out), beta=args.rs - 1.0)
+    except demo.DemoUnavailable as exc:
+        _err(str(exc))
+        return EXIT_UNAVAILABLE
+    table = Table(
+        title=f"Folgar-Tucker in simple shear (xi=1, C_I=0.01, IBOF), IISO with R_s={args.rs:g}"
+    )
+    for h in res.header:
+        table.add_column(h, justify="right")
+    for row in res.rows:
+        table.add_row(*(f"{x:.4g}" for x in row))
+    con = _console()
+    con.print(table)
+    con.print("IISO: one scalar viscosity per (A, D), stress stays coaxial with D.")
+    for f in res.files:
+        con.print(f"wrote {f}")
+    return EXIT_OK
+
+
+def _add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="a seconds-long orientation + viscosity demo (table and plot)",
+        description=cmd_demo.__doc__,
+    )
+    p.add_argument("--out", default="fiberflow-demo", help="output folder (default: %(default)s)")
+    p.add_argument(
+        "--rs",
+        type=float,
+        default=100.0,
+        help="anisotropy ratio R_s = 1 + beta (default: %(default)s)",
+    )
+    p.set_defaults(func=cmd_demo)
+
+
+# ------------------------------------------------------------------------------------ reproduce
+def _claims_table(outcomes: list) -> Any:
+    from rich.table import Table
+
+    table = Table(title="Claims of the paper")
+    for col in ("study", "claim", "paper", "held"):
+        table.add_column(col)
+    for o in outcomes:
+        for c in o.claims:
+            held = "[green]yes[/]" if c.held else "[red]NO (failed)[/]"
+            table.add_row(o.name, f"{c.name}: {c.statement}", c.reference, held)
+        if o.status == "errored":
+            err = o.error or ""
+            err = err if len(err) <= 160 else err[:157] + "..."
+            table.add_row(o.name, err, o.reference, "[yellow]ERRORED[/]")
+    return table
+
+
+def _announce(con: Any, n: int) -> tuple[Any, Any]:
+    counter = {"i": 0}
+
+    def on_start(study: Any) -> None:
+        counter["i"] += 1
+        con.print(f"[bold][{counter['i']}/{n}] {study.name}[/]: {study.title} ({study.reference})")
+
+    def on_done(outcome: Any) -> None:
+        word = {"ok": "[green]ok[/]", "failed": "[red]a claim failed[/]"}.get(
+            outcome.status, "[yellow]errored[/]"
+        )
+        err = outcome.error or ""
+        extra = f" - {err if len(err) <= 300 else err[:297] + '...'}" if err else ""
+        con.print(f"    {word} ({outcome.wall_s:.1f} s){extra}")
+
+    return on_start, on_done
+
+
+def _not_run(studies: Sequence[Any], done: Sequence[Any]) -> list[Any]:
+    """ERRORED outcomes for the studies an interruption kept from running (never hidden)."""
+    from fiberflow.report import ERRORED, StudyOutcome
+
+    finished = {o.name for o in done}
+    return [StudyOutcome(s.name, s.title, s.reference, ERRORED, 0.0,
+                         error="not run: interrupted (rerun with --resume)")
+            for s in studies if s.name not in finished]  # fmt: skip
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run every study of the paper; write figures, data, report.md and report.html."""
+    import time
+
+    from fiberflow import report
+    from fiberflow.studies import registry
+
+    out = Path(args.out)
+    try:
+        studies = registry.select(args.only, args.extras)
+    except ValueError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    mode = "tiny (test)" if args.tiny else ("quick" if args.quick else "default")
+    con = _console()
+    on_start, on_done = _announce(con, len(studies))
+    outcomes: list = []
+    t0 = time.perf_counter()
+    interrupted = False
+    try:
+        registry.run_all(
+            out,
+            args.quick,
+            names=args.only,
+            extras=args.extras,
+            tiny=args.tiny,
+            resume=args.resume,
+            on_start=on_start,
+            on_done=on_done,
+            progress=not args.no_progress,
+            outcomes=outcomes,
+        )
+    except KeyboardInterrupt:
+        interrupted = True
+        outcomes += _not_run(studies, outcomes)
+    wall = time.perf_counter() - t0
+    meta = report.default_meta(mode + (", INTERRUPTED" if interrupted else ""), wall)
+    files = report.write_report(outcomes, out, meta)
+    con.print(_claims_table(outcomes))
+    for f in files:
+        con.print(f"wrote {f}")
+    con.print(f"wall time {wall:.1f} s ({mode}), verdict: {report.verdict(outcomes)}")
+    if interrupted:
+        flags = " --quick" if args.quick else ""
+        _err(
+            f"interrupted; the report covers the studies finished so far. FE checkpoints are in "
+            f"{out / 'fem'}/<case>/checkpoint.npz; resume with: "
+            f"fiberflow reproduce{flags} --out {out} --resume"
+        )
+        return EXIT_INTERRUPTED
+    return EXIT_OK if report.verdict(outcomes) == "ok" else EXIT_CLAIMS
+
+
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    from fiberflow.studies.registry import STUDIES
+
+    p = sub.add_parser(
+        "reproduce",
+        help="run every study of the paper and write report.md / report.html",
+        description=cmd_reproduce.__doc__
+        + " Studies: "
+        + ", ".join(f"{s.name} ({s.reference})" for s in STUDIES)
+        + ".",
+        epilog="Exit code 0 when every claim held, 1 when a claim failed or a study errored, "
+        "130 when interrupted (rerun with --resume).",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="coarse meshes and few steps (about 1.5 min on 2 cores; the default about 20)",
+    )
+    p.add_argument(
+        "--out", default="results/reproduce", help="output folder (default: %(default)s)"
+    )
+    p.add_argument("--only", nargs="+", metavar="STUDY", help="run only these studies")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse finished FE runs and continue interrupted ones from checkpoints",
+    )
+    p.add_argument(
+        "--extras",
+        action="store_true",
+        help="also run the studies beyond the paper's figures (disk, artifacts)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)  # test hook
+    p.set_defaults(func=cmd_reproduce)
+
+
+# -------------------------------------------------------------------------------------- squeeze
+def _load_case(path: str) -> Any:
+    """The validated case, or ``None`` after printing the error."""
+    from fiberflow.case import CaseError, load_case
+
+    try:
+        return load_case(path)
+    except CaseError as exc:
+        _err(str(exc))
+        return None
+
+
+def _table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> Any:
+    from rich.table import Table
+
+    table = Table(title=title)
+    for h in header:
+        table.add_column(str(h), justify="right")
+    for row in rows:
+        table.add_row(*(f"{x:.5g}" if isinstance(x, float) else str(x) for x in row))
+    return table
+
+
+class _Stop(Exception):
+    """Ends a command early with an exit code (the message is already printed)."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+def _squeeze_setup(args: argparse.Namespace) -> tuple[Any, Path, dict[str, Any]]:
+    """Validated case, output folder and ``simulate`` keyword arguments, or :class:`_Stop`."""
+    from fiberflow.case import CaseError, simulate_kwargs
+
+    case = _load_case(args.case)
+    if case is None:
+        raise _Stop(EXIT_USAGE)
+    if case.is_analytic:
+        _err(f"{args.case} has an [analytic] table; run it with: fiberflow analytic {args.case}")
+        raise _Stop(EXIT_USAGE)
+    out = case.output_folder(args.out)
+    try:
+        kw = simulate_kwargs(case, out, resume=args.resume, progress=not args.no_progress)
+    except CaseError as exc:
+        _err(f"{args.case}: {exc}")
+        raise _Stop(EXIT_USAGE) from None
+    return case, out, kw
+
+
+def _fem_simulate() -> tuple[Any, type]:
+    """``(simulate, SimulationError)`` from the FE module, or :class:`_Stop` if it is missing."""
+    try:
+        from fiberflow.fem.squeeze import SimulationError, simulate
+    except ImportError as exc:
+        _err(f"the finite elements are not available ({exc}); install: pip install -e '.[fem]'")
+        raise _Stop(EXIT_UNAVAILABLE) from None
+    return simulate, SimulationError
+
+
+def _check_supported(simulate: Any, kw: dict[str, Any]) -> None:
+    import inspect
+
+    params = inspect.signature(simulate).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    unsupported = [k for k in kw if k not in params]
+    if unsupported:
+        _err(
+            f"this version of fiberflow.fem.squeeze.simulate does not take {unsupported}; "
+            "remove the corresponding case keys"
+        )
+        raise _Stop(EXIT_UNAVAILABLE)
+
+
+def _interrupted(out: Path, hint: str) -> int:
+    ckpt = out / "checkpoint.npz"
+    if ckpt.exists():
+        _err(
+            f"interrupted; the last finished step is checkpointed in {ckpt}. "
+            f"Resume with: {hint} --resume"
+        )
+    else:
+        _err(
+            f"interrupted before the first step finished (no checkpoint in {out}); "
+            f"rerun with: {hint}"
+        )
+    return EXIT_INTERRUPTED
+
+
+def cmd_squeeze(args: argparse.Namespace) -> int:
+    """Run the finite-element squeeze flow described by a TOML case file."""
+    from fiberflow.case import to_jsonable
+    from fiberflow.studies.base import write_json
+
+    try:
+        case, out, kw = _squeeze_setup(args)
+        con = _console()
+        if args.check:
+            con.print_json(data=to_jsonable(case))
+            con.print(f"{args.case}: valid; output would go to {out}")
+            return EXIT_OK
+        simulate, SimulationError = _fem_simulate()
+        _check_supported(simulate, kw)
+    except _Stop as stop:
+        return stop.code
+    write_json(out / "case.json", to_jsonable(case))
+    hint = f"fiberflow squeeze {args.case}" + (f" --out {args.out}" if args.out else "")
+    try:
+        res = simulate(kw.pop("A0"), kw.pop("model"), **kw)
+    except KeyboardInterrupt:
+        return _interrupted(out, hint)
+    except SimulationError as exc:
+        _err(
+            f"the simulation stopped: {exc}. Change the case (finer steps, smaller compression) "
+            f"and rerun, or continue from the checkpoint with: {hint} --resume"
+        )
+        return EXIT_FAILED
+    except ValueError as exc:
+        _err(f"{args.case}: {exc}")
+        return EXIT_USAGE
+    _print_squeeze(con, res, out)
+    return EXIT_OK
+
+
+def _print_squeeze(con: Any, res: Any, out: Path) -> None:
+    import numpy as np
+
+    ax = np.asarray(res.semi_axes, dtype=float)
+    vol = np.asarray(res.volume, dtype=float)
+    picks = sorted(set(np.linspace(0, len(ax) - 1, min(6, len(ax))).astype(int).tolist()))
+    rows = [
+        [
+            float(res.compression[k]),
+            float(ax[k, 0]),
+            float(ax[k, 1]),
+            float(ax[k, 0] / ax[k, 1]),
+            float(res.force[k]),
+        ]
+        for k in picks
+    ]
+    con.print(
+        _table(
+            "squeeze flow (midplane contour)",
+            ["compression", "a_major (mm)", "a_minor (mm)", "aspect", "force (N)"],
+            rows,
+        )
+    )
+    con.print(f"volume drift max |V/V0 - 1| = {np.max(np.abs(vol / vol[0] - 1.0)):.3g}")
+    con.print(
+        f"wrote {out / 'results.json'}, {out / 'vtk'} (ParaView: open squeeze.pvd), "
+        f"{out / 'checkpoint.npz'}"
+    )
+
+
+def _add_squeeze(sub: argparse._SubParsersAction) -> None:
+    from fiberflow.case import schema_text
+
+    p = sub.add_parser(
+        "squeeze",
+        help="run a finite-element squeeze-flow case (TOML)",
+        description=cmd_squeeze.__doc__ + " Keys of the case file:\n\n" + schema_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Exit codes: 0 ok, 2 invalid case file, 3 FE not installed, 4 the simulation "
+        "failed (checkpoint kept), 130 interrupted (rerun with --resume).",
+    )
+    p.add_argument("case", help="the case file (see examples/*.toml)")
+    p.add_argument("--out", help="output folder (default: [output] folder, else results/<case>)")
+    p.add_argument("--resume", action="store_true", help="continue from the folder's checkpoint")
+    p.add_argument("--check", action="store_true", help="validate the case file and stop")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_squeeze)
+
+
+# ------------------------------------------------------------------------------------- analytic
+ANALYTIC_TARGETS = ("lubricated", "noslip", "cgd", "appendix", "fig2")
+
+
+def cmd_analytic(args: argparse.Namespace) -> int:
+    """Run a closed-form study of the paper, or the [analytic] table of a case file."""
+    target = args.target
+    con = _console()
+    if target in ANALYTIC_TARGETS:
+        return _analytic_paper(con, target, args)
+    if not target.endswith(".toml") and not Path(target).exists():
+        _err(
+            f"unknown analytic study {target!r}; expected one of {', '.join(ANALYTIC_TARGETS)} "
+            "or a case file (.toml) with an [analytic] table"
+        )
+        return EXIT_USAGE
+    case = _load_case(target)
+    if case is None:
+        return EXIT_USAGE
+    if not case.is_analytic:
+        _err(
+            f'{target} has no [analytic] table; add [analytic] study = "lubricated" (or '
+            f"noslip, cgd), or run it with the finite elements: fiberflow squeeze {target}"
+        )
+        return EXIT_USAGE
+    from fiberflow.case import CaseError
+    from fiberflow.studies import user_case
+
+    out = Path(args.out) if args.out else case.output_folder()
+    try:
+        res = user_case.run(case, out)
+    except (CaseError, ValueError) as exc:
+        _err(f"{target}: {exc}")
+        return EXIT_USAGE
+    con.print(
+        _table(
+            f"{case['analytic']['study']}: {case.data.get('title') or case.name}",
+            res.header,
+            res.rows,
+        )
+    )
+    for f in res.result.data + res.result.figures:
+        con.print(f"wrote {f}")
+    return EXIT_OK if all(c.held for c in res.result.claims) else EXIT_CLAIMS
+
+
+def _analytic_paper(con: Any, name: str, args: argparse.Namespace) -> int:
+    from fiberflow.studies.registry import BY_NAME, run_study
+
+    study = BY_NAME["fig8" if name == "cgd" else name]
+    out = Path(args.out) if args.out else Path("results") / "analytic"
+    outcome = run_study(study, out, not args.full)
+    con.print(_claims_table([outcome]))
+    if outcome.result:
+        for f in outcome.result.data + outcome.result.figures:
+            con.print(f"wrote {f}")
+    if outcome.status == "errored":
+        _err(outcome.traceback or outcome.error or "errored")
+        return EXIT_FAILED
+    return EXIT_OK if outcome.status == "ok" else EXIT_CLAIMS
+
+
+def _add_analytic(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "analytic",
+        help="closed-form studies: lubricated, noslip, cgd, appendix, fig2, or a case",
+        description=cmd_analytic.__doc__ + " lubricated: Sec. 4.1 homogeneous squeeze between slip "
+        "plates; noslip: Ericsson's non-lubricated model (eqs. 13-21); cgd: the center-gated disk "
+        "kernel (eq. 25, Fig. 8); appendix: the vortex of the perturbation; fig2: the profiles.",
+        epilog="Exit codes: 0 every claim held, 1 a claim failed, 2 bad usage or case file, "
+        "4 the study crashed.",
+    )
+    p.add_argument(
+        "target",
+        metavar="STUDY|CASE.toml",
+        help=f"one of {', '.join(ANALYTIC_TARGETS)}, or a case file with [analytic]",
+    )
+    p.add_argument(
+        "--out",
+        help="output folder (default: results/analytic/<study>, or the case's [output] folder)",
+    )
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="the finer resolution of the default reproduce mode (paper studies only)",
+    )
+    p.set_defaults(func=cmd_analytic)
+
+
+# ----------------------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command."""
+    from fiberflow import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="fiberflow",
+        description="Flow of discontinuous-fiber-reinforced polymers: orientation, IISO and "
+        "tensorial viscosity, squeeze flow, center-gated disk.",
+        epilog="Exit codes: 0 ok, 1 claim failed or study errored, 2 bad usage or case file, "
+        "3 component unavailable, 4 computation failed, 130 interrupted (resumable).",
+    )
+    parser.add_argument("--version", action="version", version=f"fiberflow {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_demo(sub)
+    _add_reproduce(sub)
+    _add_squeeze(sub)
+    _add_analytic(sub)
+    for name, (_, text) in PASSTHROUGH.items():
+        sub.add_parser(name, help=text + f" (fiberflow {name} --help)", add_help=False)
+    return parser
+
+
+#: Sub-commands whose own module parses the rest of the command line: name -> (module, help).
+PASSTHROUGH = {
+    "disk": (
+        "fiberflow.studies.disk",
+        "run a constant-gap center-gated-disk FE case (TOML; see examples/disk_*.toml)",
+    ),
+    "artifacts": (
+        "fiberflow.studies.artifacts",
+        "the study of numerical practices that make IISO squeeze elliptical",
+    ),
+}
+
+
+def _passthrough(name: str, argv: Sequence[str]) -> int:
+    import importlib
+
+    try:
+        module = importlib.import_module(PASSTHROUGH[name][0])
+    except ImportError as exc:
+        _err(f"fiberflow {name} is not available in this installation ({exc})")
+        return EXIT_UNAVAILABLE
+    try:
+        return int(module.main(list(argv)))
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return EXIT_INTERRUPTED
+
+
+def _sigterm_as_interrupt() -> None:
+    """Treat SIGTERM (a batch system ending the job) like Ctrl-C: checkpoint, report, exit 130."""
+    import signal
+    import threading
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``fiberflow`` console script; returns the exit code."""
+    if argv is None:
+        _sigterm_as_interrupt()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in PASSTHROUGH:
+        return _passthrough(argv[0], argv[1:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

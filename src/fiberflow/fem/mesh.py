@@ -1,0 +1,219 @@
+"""Cylinder meshes for the squeeze-flow case (paper Section 4.2, Fig. 3).
+
+The sample is a cylinder of height ``h0`` and radius ``r0`` (mm). Two mesh kinds:
+
+* ``"layered"`` (default): a netgen triangulation of the disk (``maxh`` in-plane) extruded into
+  ``layers`` prism layers, each prism split into three tetrahedra with the vertex-ordering rule
+  (diagonal of every quadrilateral face from the higher-numbered bottom vertex to the lower-numbered
+  top vertex), which makes the split conforming for any triangulation (Dompierre et al. 1999,
+  "How to subdivide pyramids, prisms and hexahedra into tetrahedra", IMR 8). This resolves the
+  no-slip shear layers through the thin direction (DESIGN.md section 5: at least three elements
+  through the thickness) without refining in-plane.
+* ``"occ"``: netgen's unstructured tetrahedral mesh of the OCC cylinder (isotropic ``maxh``).
+
+With ``symmetric=True`` only the upper half ``0 <= x3 <= h0/2`` is meshed and ``x3 = 0`` is the
+midplane symmetry plane (boundary ``"mid"``). The reflection ``x3 -> -x3`` is an exact symmetry when
+``A`` is homogeneous and orthotropic with ``e3`` principal (``A13 = A23 = 0``), which Folgar-Tucker
+preserves under the symmetric flow. Otherwise the full height is meshed with ``"bottom"`` at
+``x3 = 0``. Boundary names: ``"top"``, ``"bottom"`` or ``"mid"``, ``"side"``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["CylinderMesh", "cylinder_mesh"]
+
+
+@dataclass
+class CylinderMesh:
+    """An NGSolve mesh of the sample plus the bookkeeping the squeeze driver needs.
+
+    ``rings`` maps a label (``"mid"``, ``"top"``, ``"bottom"``) to the vertex numbers (0-based) of
+    the lateral surface at that height, ordered by angle in the reference configuration (only for
+    the layered kind; for ``"occ"`` they are found by height with a tolerance).
+    """
+
+    mesh: object
+    h0: float
+    r0: float
+    symmetric: bool
+    maxh: float
+    layers: int
+    kind: str
+    rings: dict[str, NDArray[np.int64]]
+
+    @property
+    def height(self) -> float:
+        """Height of the meshed region (``h0/2`` when symmetric)."""
+        return self.h0 / 2.0 if self.symmetric else self.h0
+
+    @property
+    def bottom_name(self) -> str:
+        """Name of the lower boundary: ``"mid"`` (symmetry plane) or ``"bottom"`` (plate)."""
+        return "mid" if self.symmetric else "bottom"
+
+
+def _disk_triangulation(r0: float, maxh: float) -> tuple[NDArray, NDArray, NDArray]:
+    """Netgen triangulation of the disk: points (n, 2), triangles (m, 3), boundary ring (k,)."""
+    from netgen.geom2d import SplineGeometry
+
+    geo = SplineGeometry()
+    geo.AddCircle((0.0, 0.0), r0, bc="side")
+    m2 = geo.GenerateMesh(maxh=maxh)
+    pts = np.array([[p[0], p[1]] for p in m2.Points()], dtype=float)
+    tris = np.array([[v.nr - 1 for v in el.vertices] for el in m2.Elements2D()], dtype=np.int64)
+    ring = np.unique(np.array([[v.nr - 1 for v in el.vertices] for el in m2.Elements1D()]))
+    # project the boundary points exactly onto the circle (netgen already does; be safe)
+    rr = np.hypot(pts[ring, 0], pts[ring, 1])
+    pts[ring] *= (r0 / rr)[:, None]
+    ang = np.arctan2(pts[ring, 1], pts[ring, 0])
+    return pts, tris, ring[np.argsort(ang)]
+
+
+def _split_prisms(tris: NDArray, layers: int, npl: int) -> NDArray:
+    """Split the prisms of an extruded triangulation into tetrahedra, conformingly.
+
+    With the triangle's vertices sorted ``a < b < c`` the prism ``(a, b, c, a', b', c')`` becomes
+    ``(a, b, c, a')``, ``(b, c, a', b')``, ``(c, a', b', c')``: every side quad ``(i, j, j', i')``
+    with ``i < j`` is cut along ``j - i'``, a rule that depends only on the two vertex numbers.
+    """
+    t = np.sort(tris, axis=1)
+    a, b, c = t[:, 0], t[:, 1], t[:, 2]
+    tets = []
+    for k in range(layers):
+        lo, hi = k * npl, (k + 1) * npl
+        tets.append(np.stack([a + lo, b + lo, c + lo, a + hi], axis=1))
+        tets.append(np.stack([b + lo, c + lo, a + hi, b + hi], axis=1))
+        tets.append(np.stack([c + lo, a + hi, b + hi, c + hi], axis=1))
+    return np.concatenate(tets)
+
+
+def _orient(tets: NDArray, xyz: NDArray) -> NDArray:
+    """Order each tetrahedron's vertices so its signed volume is negative (netgen's convention)."""
+    p = xyz[tets]
+    vol = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])
+    out = tets.copy()
+    flip = vol > 0
+    out[flip, 0], out[flip, 1] = tets[flip, 1], tets[flip, 0]
+    return out
+
+
+def _orient_faces(faces: NDArray, xyz: NDArray, outward: NDArray) -> NDArray:
+    """Order triangles so that their right-hand-rule normal points along ``outward``.
+
+    With ``domin = 1`` NGSolve's ``specialcf.normal`` is then the outer normal (checked in the
+    tests).
+    """
+    p = xyz[faces]
+    nrm = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    out = faces.copy()
+    flip = np.einsum("ij,ij->i", nrm, outward) < 0
+    out[flip, 1], out[flip, 2] = faces[flip, 2], faces[flip, 1]
+    return out
+
+
+def _layered(h: float, r0: float, maxh: float, layers: int, bottom: str):
+    import netgen.meshing as ngm
+
+    pts, tris, ring = _disk_triangulation(r0, maxh)
+    npl = len(pts)
+    z = np.linspace(0.0, h, layers + 1)
+    xyz = np.concatenate([np.column_stack([pts, np.full(npl, zk)]) for zk in z])
+    tets = _orient(_split_prisms(tris, layers, npl), xyz)
+
+    m = ngm.Mesh(dim=3)
+    m.AddPoints(np.ascontiguousarray(xyz))
+    names = {1: bottom, 2: "top", 3: "side"}
+    for nr, name in names.items():
+        m.Add(ngm.FaceDescriptor(surfnr=nr, domin=1, domout=0, bc=nr))
+        m.SetBCName(nr - 1, name)
+    m.SetMaterial(1, "sample")
+    m.AddElements(dim=3, index=1, data=np.ascontiguousarray(tets, dtype=np.int32), base=0)
+
+    ez = np.array([0.0, 0.0, 1.0])
+    bot = _orient_faces(tris, xyz, np.tile(-ez, (len(tris), 1)))
+    top = _orient_faces(tris + layers * npl, xyz, np.tile(ez, (len(tris), 1)))
+    # lateral quads (ring[i], ring[i+1]) split with the same rule as the prisms
+    i0, i1 = ring, np.roll(ring, -1)
+    lo_, hi_ = np.minimum(i0, i1), np.maximum(i0, i1)
+    side = []
+    for k in range(layers):
+        a, b = lo_ + k * npl, hi_ + k * npl
+        side.append(np.stack([a, b, a + npl], axis=1))
+        side.append(np.stack([b, a + npl, b + npl], axis=1))
+    side = np.concatenate(side)
+    cen = xyz[side].mean(axis=1)
+    side = _orient_faces(side, xyz, np.column_stack([cen[:, :2], np.zeros(len(side))]))
+    for nr, faces in ((1, bot), (2, top), (3, side)):
+        m.AddElements(dim=2, index=nr, data=np.ascontiguousarray(faces, dtype=np.int32), base=0)
+    rings = {bottom: ring.astype(np.int64), "top": (ring + layers * npl).astype(np.int64)}
+    if bottom == "bottom" and layers % 2 == 0:
+        rings["mid"] = (ring + (layers // 2) * npl).astype(np.int64)
+    return m, rings
+
+
+def _occ(h: float, r0: float, maxh: float, bottom: str):
+    from netgen.occ import Axes, Cylinder, OCCGeometry, X, Z
+
+    cyl = Cylinder(Axes((0, 0, 0), n=Z, h=X), r=r0, h=h)
+    cyl.faces.name = "side"
+    cyl.faces.Min(Z).name = bottom
+    cyl.faces.Max(Z).name = "top"
+    m = OCCGeometry(cyl).GenerateMesh(maxh=maxh)
+    return m, {}
+
+
+def _occ_rings(mesh, h: float, r0: float, bottom: str) -> dict[str, NDArray[np.int64]]:
+    xyz = np.array([v.point for v in mesh.vertices])
+    r = np.hypot(xyz[:, 0], xyz[:, 1])
+    on_side = np.abs(r - r0) < 1e-6 * r0
+    out = {}
+    for name, zc in ((bottom, 0.0), ("top", h)):
+        idx = np.nonzero(on_side & (np.abs(xyz[:, 2] - zc) < 1e-8 * max(h, 1.0)))[0]
+        out[name] = idx[np.argsort(np.arctan2(xyz[idx, 1], xyz[idx, 0]))].astype(np.int64)
+    return out
+
+
+def cylinder_mesh(
+    h0: float = 6.0,
+    r0: float = 30.0,
+    maxh: float = 3.0,
+    *,
+    layers: int | None = None,
+    symmetric: bool = True,
+    kind: str = "layered",
+) -> CylinderMesh:
+    """Mesh the sample cylinder (height ``h0``, radius ``r0``, mm).
+
+    ``maxh`` is the in-plane element size; ``layers`` the number of element layers through the
+    meshed height (default: ``max(3, ceil(height / (maxh / 2)))`` for the full height, half of it
+    with ``symmetric``, at least 2), so that no-slip shear layers see at least three elements
+    through the full thickness (DESIGN.md section 5).
+    """
+    if not (h0 > 0 and r0 > 0 and maxh > 0):
+        raise ValueError(f"h0, r0 and maxh must be positive, got {h0!r}, {r0!r}, {maxh!r}")
+    from ngsolve import Mesh
+
+    h = h0 / 2.0 if symmetric else h0
+    bottom = "mid" if symmetric else "bottom"
+    if layers is None:
+        full = max(3, math.ceil(h0 / (maxh / 2.0)))
+        layers = max(2, math.ceil(full / 2)) if symmetric else full
+    if layers < 1:
+        raise ValueError(f"layers must be >= 1, got {layers!r}")
+    if kind == "layered":
+        ngmesh, rings = _layered(h, r0, maxh, layers, bottom)
+        mesh = Mesh(ngmesh)
+    elif kind == "occ":
+        ngmesh, _ = _occ(h, r0, maxh, bottom)
+        mesh = Mesh(ngmesh)
+        rings = _occ_rings(mesh, h, r0, bottom)
+        layers = 0
+    else:
+        raise ValueError(f"kind must be 'layered' or 'occ', got {kind!r}")
+    return CylinderMesh(mesh, h0, r0, symmetric, maxh, layers, kind, rings)

@@ -1,0 +1,260 @@
+"""The reproduction report: every claim of the paper, the numbers behind it, and whether it held.
+
+:func:`write_report` turns the outcomes of ``fiberflow reproduce`` into
+
+* ``report.md``: Markdown, figures referenced by relative path;
+* ``report.html``: one self-contained file, figures embedded as base64 PNG, no external assets;
+* ``claims.json``: the same claims, machine-readable.
+
+A claim that failed is listed as FAILED; a study that crashed is listed as ERRORED with its
+traceback. Nothing is dropped.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import platform
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from fiberflow.studies.base import Claim, StudyResult, write_json, write_text
+
+__all__ = ["StudyOutcome", "write_report", "render_markdown", "render_html", "verdict"]
+
+OK, FAILED, ERRORED = "ok", "failed", "errored"
+
+
+@dataclass
+class StudyOutcome:
+    """One study's run: its result (``None`` if it errored), status, error text and wall time."""
+
+    name: str
+    title: str
+    reference: str
+    status: str
+    wall_s: float
+    result: StudyResult | None = None
+    error: str | None = None
+    traceback: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def claims(self) -> list[Claim]:
+        """The study's claims (empty if it errored)."""
+        return list(self.result.claims) if self.result else []
+
+
+def verdict(outcomes: Sequence[StudyOutcome]) -> str:
+    """``ok`` if every study ran and every claim held, else ``failed`` or ``errored``."""
+    if any(o.status == ERRORED for o in outcomes):
+        return ERRORED
+    if any(o.status == FAILED for o in outcomes):
+        return FAILED
+    return OK
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_fmt(x) for x in v[:8]) + (", ..." if len(v) > 8 else "") + "]"
+    return str(v)
+
+
+def _cell(text: str) -> str:
+    """Text safe inside a Markdown table cell."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _numbers(c: Claim) -> str:
+    return "; ".join(f"{k} = {_fmt(v)}" for k, v in c.numbers.items())
+
+
+def _rel(path: Path, root: Path) -> str:
+    try:
+        return Path(path).resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def _status_word(status: str) -> str:
+    return {OK: "OK", FAILED: "FAILED", ERRORED: "ERRORED"}.get(status, status.upper())
+
+
+def _header(meta: dict[str, Any]) -> list[str]:
+    return [f"- {k}: {v}" for k, v in meta.items()]
+
+
+# ------------------------------------------------------------------------------------ markdown
+def render_markdown(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str, Any]) -> str:
+    """The Markdown report."""
+    lines = ["# fiberflow: reproduction of the paper's claims", ""]
+    lines += _header(meta) + [f"- overall: **{_status_word(verdict(outcomes))}**", ""]
+    lines += [
+        "## Claims",
+        "",
+        "| claim | paper | held | numbers | tolerance |",
+        "|---|---|---|---|---|",
+    ]
+    for o in outcomes:
+        for c in o.claims:
+            word = "yes" if c.held else "**NO (failed)**"
+            cells = [f"{c.name}: {c.statement}", c.reference, word, _numbers(c), c.tolerance]
+            lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+        if o.status == ERRORED:
+            lines.append(f"| study {o.name} | {o.reference} | **ERRORED** | {_cell(o.error)} | |")
+    lines += ["", "## Studies", ""]
+    for o in outcomes:
+        lines += _md_study(o, out)
+    return "\n".join(lines) + "\n"
+
+
+def _md_study(o: StudyOutcome, out: Path) -> list[str]:
+    lines = [
+        f"### {o.name}: {o.title}",
+        "",
+        f"Paper: {o.reference}. Status: **{_status_word(o.status)}** ({o.wall_s:.1f} s).",
+        "",
+    ]
+    if o.error:
+        lines += [f"Error: {o.error}", "", "```", (o.traceback or "").rstrip(), "```", ""]
+    notes = o.notes + (o.result.notes if o.result else [])
+    lines += [f"- {n}" for n in notes] + ([""] if notes else [])
+    if o.result:
+        for fig in o.result.figures:
+            if Path(fig).suffix == ".png":
+                lines += [f"![{Path(fig).stem}]({_rel(fig, out)})", ""]
+        files = [_rel(p, out) for p in list(o.result.data) + list(o.result.figures)]
+        if files:
+            lines += ["Files: " + ", ".join(f"`{f}`" for f in files), ""]
+    return lines
+
+
+# ---------------------------------------------------------------------------------------- html
+_CSS = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;width:100%;font-size:0.9em}
+td,th{border:1px solid #ccc;padding:4px 6px;vertical-align:top;text-align:left}
+.ok{background:#e6f4e6}.failed{background:#fde2e2}.errored{background:#fff1cc}
+pre{background:#f6f6f6;padding:8px;overflow-x:auto;font-size:0.8em}
+img{max-width:100%;border:1px solid #ddd}
+"""
+
+
+def _esc(x: Any) -> str:
+    return html.escape(str(x))
+
+
+def _img_tag(path: Path) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    return f'<img alt="{_esc(Path(path).stem)}" src="data:image/png;base64,{data}">'
+
+
+def render_html(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str, Any]) -> str:
+    """The self-contained HTML report (figures embedded as base64 PNG)."""
+    v = verdict(outcomes)
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        "<title>fiberflow reproduction report</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>fiberflow: reproduction of the paper's claims</h1><ul>",
+        *(f"<li>{_esc(k)}: {_esc(val)}</li>" for k, val in meta.items()),
+        f"<li>overall: <b class='{v}'>{_status_word(v)}</b></li></ul>",
+        "<h2>Claims</h2><table><tr><th>claim</th><th>paper</th><th>held</th>"
+        "<th>numbers</th><th>tolerance</th></tr>",
+    ]
+    for o in outcomes:
+        for c in o.claims:
+            cls, word = (OK, "yes") if c.held else (FAILED, "NO (failed)")
+            parts.append(
+                f"<tr class='{cls}'><td><b>{_esc(c.name)}</b>: {_esc(c.statement)}</td>"
+                f"<td>{_esc(c.reference)}</td><td>{word}</td><td>{_esc(_numbers(c))}</td>"
+                f"<td>{_esc(c.tolerance)}</td></tr>"
+            )
+        if o.status == ERRORED:
+            parts.append(
+                f"<tr class='errored'><td>study {_esc(o.name)}</td><td>{_esc(o.reference)}</td>"
+                f"<td>ERRORED</td><td>{_esc(o.error)}</td><td></td></tr>"
+            )
+    parts.append("</table><h2>Studies</h2>")
+    for o in outcomes:
+        parts += _html_study(o, out)
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def _html_study(o: StudyOutcome, out: Path) -> list[str]:
+    parts = [
+        f"<h3 id='{_esc(o.name)}'>{_esc(o.name)}: {_esc(o.title)}</h3>",
+        f"<p>Paper: {_esc(o.reference)}. Status: <b class='{o.status}'>"
+        f"{_status_word(o.status)}</b> ({o.wall_s:.1f} s).</p>",
+    ]
+    if o.error:
+        parts += [f"<p>Error: {_esc(o.error)}</p>", f"<pre>{_esc(o.traceback or '')}</pre>"]
+    notes = o.notes + (o.result.notes if o.result else [])
+    if notes:
+        parts.append("<ul>" + "".join(f"<li>{_esc(n)}</li>" for n in notes) + "</ul>")
+    if o.result:
+        parts += [_img_tag(f) for f in o.result.figures if Path(f).suffix == ".png"]
+        files = [_rel(p, out) for p in list(o.result.data) + list(o.result.figures)]
+        if files:
+            parts.append(
+                "<p>Files: " + ", ".join(f"<code>{_esc(f)}</code>" for f in files) + "</p>"
+            )
+    return parts
+
+
+# --------------------------------------------------------------------------------------- write
+def default_meta(mode: str, wall_s: float) -> dict[str, Any]:
+    """Run metadata shown at the top of the report."""
+    from fiberflow import __version__
+
+    return {
+        "fiberflow": __version__,
+        "mode": mode,
+        "date (UTC)": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S"),
+        "wall time": f"{wall_s:.1f} s",
+        "python": platform.python_version(),
+        "machine": platform.platform(),
+    }
+
+
+def claims_json(outcomes: Sequence[StudyOutcome], meta: dict[str, Any]) -> dict[str, Any]:
+    """Machine-readable summary: meta, overall verdict, each study with its claims."""
+    return {
+        "meta": meta,
+        "verdict": verdict(outcomes),
+        "studies": [
+            {
+                "name": o.name,
+                "title": o.title,
+                "reference": o.reference,
+                "status": o.status,
+                "wall_s": o.wall_s,
+                "error": o.error,
+                "traceback": o.traceback,
+                "claims": [c.to_dict() for c in o.claims],
+            }
+            for o in outcomes
+        ],
+    }
+
+
+def write_report(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str, Any]) -> list[Path]:
+    """Write ``report.md``, ``report.html`` and ``claims.json`` into ``out`` (atomically)."""
+    out = Path(out)
+    return [
+        write_text(out / "report.md", render_markdown(outcomes, out, meta)),
+        write_text(out / "report.html", render_html(outcomes, out, meta)),
+        write_json(out / "claims.json", claims_json(outcomes, meta)),
+    ]
+
+
+def load_claims(path: Path) -> dict[str, Any]:
+    """Read a ``claims.json`` written by :func:`write_report`."""
+    return json.loads(Path(path).read_text(encoding="utf-8"))

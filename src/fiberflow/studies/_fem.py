@@ -1,0 +1,206 @@
+"""The paper's four finite-element squeeze runs (Sec. 4.2), shared by the Fig. 4, 5 and 6 studies.
+
+Lubricated (slip plates, 50 % compression) and non-lubricated (no-slip, about 14 %), each with the
+IISO and the tensorial model: a 6 mm x 60 mm cylinder, ``A0 = diag(0.81, 0.19, 0)`` rotated by
+``pi/4`` about ``e3``, Folgar-Tucker ``xi = 1``, ``C_I = 0.01``, IBOF, ``R_s = 100``. Each run lives
+in ``<reproduce out>/fem/<case>/`` and is reused by the other studies of the same reproduction (and
+by a later ``--resume``) when its settings match.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fiberflow.studies.base import SETTINGS, StudyUnavailable, level, write_json
+
+ETA = 1.0e5  # Pa s, as fiberflow.analytic.lubricated.DEFAULT_ETA (unreadable in the OCR)
+BETA = 99.0  # R_s = 100
+H0, D0 = 6.0, 60.0
+
+
+def paper_A0() -> np.ndarray:
+    """``diag(0.81, 0.19, 0)`` in material axes, rotated by ``+pi/4`` about ``e3``."""
+    from fiberflow.tensors import rotate2, rotation_matrix
+
+    return rotate2(np.diag([0.81, 0.19, 0.0]), rotation_matrix(np.pi / 4.0))
+
+
+@dataclass(frozen=True)
+class FemCase:
+    """One FE run's settings (what decides whether a stored result can be reused)."""
+
+    model: str
+    bc: str
+    compression: float
+    maxh: float
+    n_steps: int
+    layers: int | None = None
+
+    @property
+    def name(self) -> str:
+        """Folder name, e.g. ``slip_iiso``."""
+        return f"{self.bc}_{self.model}"
+
+
+#: (bc, level) -> (compression, maxh, n_steps, layers). Slip with homogeneous A has a homogeneous
+#: exact solution, so a coarse mesh is exact there; no-slip needs the shear layers resolved
+#: (DESIGN.md 5), which the quick level does not attempt: its no-slip IISO run must fit the
+#: 5-minute budget (at maxh 6 / 3 layers its first step alone took 41 solves, 4 min on a loaded
+#: 2-core machine). Full slip keeps a coarse mesh (exact anyway) and refines the step to 0.5 %;
+#: full no-slip resolves the plates with 3 layers on the half thickness at 1 % per step.
+SIZES: dict[tuple[str, str], tuple[float, float, int, int | None]] = {
+    ("slip", "tiny"): (0.1, 30.0, 3, 1),
+    ("slip", "quick"): (0.5, 10.0, 25, 1),
+    ("slip", "full"): (0.5, 8.0, 100, 1),
+    ("noslip", "tiny"): (0.05, 30.0, 3, 2),
+    ("noslip", "quick"): (0.14, 15.0, 7, 2),
+    ("noslip", "full"): (0.14, 6.0, 14, 3),
+}
+
+
+def case_for(model: str, bc: str, quick: bool) -> FemCase:
+    """The paper's case at the current size level."""
+    compression, maxh, n_steps, layers = SIZES[(bc, level(quick))]
+    return FemCase(model, bc, compression, maxh, n_steps, layers)
+
+
+def simulate_function() -> Callable[..., Any]:
+    """``fiberflow.fem.squeeze.simulate``, or :class:`StudyUnavailable` saying why not."""
+    try:
+        from fiberflow.fem.squeeze import simulate
+    except ImportError as exc:
+        raise StudyUnavailable(f"fem not available ({exc})") from exc
+    return simulate
+
+
+def accepted_kwargs(fn: Callable[..., Any], wanted: dict[str, Any]) -> dict[str, Any]:
+    """The subset of ``wanted`` that ``fn`` accepts (all of it if ``fn`` takes ``**kwargs``)."""
+    params = inspect.signature(fn).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return dict(wanted)
+    return {k: v for k, v in wanted.items() if k in params}
+
+
+def _stored(folder: Path, case: FemCase) -> dict[str, Any] | None:
+    res, meta = folder / "results.json", folder / "fiberflow_case.json"
+    if not (res.exists() and meta.exists()):
+        return None
+    try:
+        if json.loads(meta.read_text())["case"] != asdict(case):
+            return None
+        data = json.loads(res.read_text())
+    except (OSError, ValueError, KeyError):
+        return None
+    return data if data.get("complete", True) else None
+
+
+class FemRunError(RuntimeError):
+    """An FE case that already failed in this run (not re-run by the next study)."""
+
+
+def _memo(kind: str) -> dict[Any, Any]:
+    """Per-run record (reset for every ``reproduce``) of FE cases ``"done"`` or ``"failed"``."""
+    return SETTINGS.memo.setdefault(f"fem-{kind}", {})
+
+
+def run_case(root: Path, case: FemCase) -> dict[str, Any]:
+    """Run (or reuse) one FE case in ``root/fem/<case.name>``; return its ``results.json``.
+
+    A stored result with the same settings is reused when it was computed earlier in this run, or
+    with ``--resume``; a case that failed earlier in this run is not run again
+    (:class:`FemRunError`).
+    """
+    folder = Path(root) / "fem" / case.name
+    key = (str(folder.resolve()), case)
+    reusable = SETTINGS.resume or key in _memo("done")
+    stored = _stored(folder, case) if reusable else None
+    if stored is not None:
+        return stored
+    simulate = simulate_function()
+    wanted = {
+        "beta": BETA,
+        "eta": ETA,
+        "compression": case.compression,
+        "bc": case.bc,
+        "maxh": case.maxh,
+        "n_steps": case.n_steps,
+        "layers": case.layers,
+        "h0": H0,
+        "r0": D0 / 2.0,
+        "xi": 1.0,
+        "Ci": 0.01,
+        "closure": "IBOF",
+        "out": folder,
+        "resume": SETTINGS.resume,
+        "progress": SETTINGS.progress,
+    }
+    kwargs = accepted_kwargs(simulate, {k: v for k, v in wanted.items() if v is not None})
+    if key in _memo("failed"):
+        raise FemRunError(f"{case.name} failed earlier in this run: {_memo('failed')[key]}")
+    try:
+        simulate(paper_A0(), case.model, **kwargs)
+    except Exception as exc:
+        _memo("failed")[key] = f"{type(exc).__name__}: {exc}"
+        raise
+    _memo("done")[key] = True
+    write_json(folder / "fiberflow_case.json", {"case": asdict(case), "kwargs": sorted(kwargs)})
+    return json.loads((folder / "results.json").read_text())
+
+
+def series(results: dict[str, Any], key: str) -> np.ndarray:
+    """A results.json entry as an array; ``KeyError`` naming what is there if it is missing."""
+    if key not in results:
+        raise KeyError(f"results.json has no {key!r}; it has {sorted(results)}")
+    return np.asarray(results[key], dtype=float)
+
+
+def aspect(results: dict[str, Any]) -> np.ndarray:
+    """Midplane major/minor semi-axis ratio at every output step."""
+    ax = series(results, "semi_axes_mid")
+    return np.max(ax, axis=-1) / np.min(ax, axis=-1)
+
+
+def contour(results: dict[str, Any], k: int, n: int = 181) -> np.ndarray:
+    """Midplane contour ``(n, 2)`` at output step ``k``: the FE outline (``outline_mid``, the rim
+    vertices ordered by angle) if stored, else the ellipse of ``semi_axes_mid``, ``angle_mid``."""
+    if results.get("outline_mid"):
+        c = np.asarray(results["outline_mid"][k], dtype=float)
+        return np.vstack([c, c[:1]])
+    a, b = series(results, "semi_axes_mid")[k]
+    ang = float(np.nan_to_num(series(results, "angle_mid")[k])) if "angle_mid" in results else 0.0
+    t = np.linspace(0.0, 2.0 * np.pi, n)
+    x, y = a * np.cos(t), b * np.sin(t)
+    c, s = np.cos(ang), np.sin(ang)
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
+def vtk_files(root: Path, case: FemCase) -> list[Path]:
+    """The ParaView series files (``.pvd``) of a case; the ``.vtu`` files sit next to them."""
+    return sorted((Path(root) / "fem" / case.name).glob("**/*.pvd"))
+
+
+def run_cases(root: Path, cases: dict[Any, FemCase]) -> tuple[dict[Any, dict], list[str]]:
+    """Run several cases; return the results of those that ran and a traceback per failure.
+
+    :class:`StudyUnavailable` (no FE at all) propagates: nothing can run then.
+    """
+    import traceback
+
+    results, errors = {}, []
+    for key, case in cases.items():
+        try:
+            results[key] = run_case(root, case)
+        except StudyUnavailable:
+            raise
+        except Exception as exc:  # noqa: BLE001 - reported by the study, the others still run
+            errors.append(
+                f"FE case {case.name}: {type(exc).__name__}: {exc}\n" + traceback.format_exc()
+            )
+    return results, errors

@@ -1,0 +1,84 @@
+"""Fast checks of the FE building blocks: mesh, Stokes solve, ellipse fit, files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ngsolve")
+
+from fiberflow.fem import output  # noqa: E402
+from fiberflow.fem.mesh import cylinder_mesh  # noqa: E402
+from fiberflow.fem.stokes import StokesSolver  # noqa: E402
+from fiberflow.tensors import I4_DEV, to_mandel4  # noqa: E402
+
+
+@pytest.mark.parametrize("kind", ["layered", "occ"])
+def test_mesh_volume_normals_rings(kind):
+    from ngsolve import CF, Integrate, specialcf, x, y, z
+
+    cm = cylinder_mesh(6.0, 30.0, 10.0, kind=kind)
+    m = cm.mesh
+    assert set(m.GetBoundaries()) == {"top", "mid", "side"}
+    vol = Integrate(CF(1.0), m)
+    assert vol == pytest.approx(np.pi * 30**2 * 3.0, rel=0.02)
+    n = specialcf.normal(3)
+    # outer normals: int n.x ds = 3 V on the closed surface, split over the three parts
+    top = Integrate(n * CF((x, y, z)), m, definedon=m.Boundaries("top"))
+    assert top == pytest.approx(vol, rel=2e-3)
+    assert Integrate(n * CF((x, y, z)), m, definedon=m.Boundaries("side")) == pytest.approx(
+        2 * vol, rel=2e-3
+    )
+    for ring in cm.rings.values():
+        xyz = np.array([m.vertices[int(i)].point for i in ring])
+        assert np.allclose(np.hypot(xyz[:, 0], xyz[:, 1]), 30.0)
+
+
+def test_layers_through_thickness():
+    assert cylinder_mesh(maxh=2.0).layers == 3  # 6 elements through the full 6 mm
+    assert cylinder_mesh(maxh=2.0, symmetric=False).layers == 6
+
+
+@pytest.mark.parametrize("solver", ["direct", "iterative"])
+def test_newtonian_slip_exact(solver):
+    """Lubricated Newtonian squeeze: u = epsdot (x/2, y/2, -z), p = eta epsdot (Trouton)."""
+    from ngsolve import CF, Integrate, sqrt, x, y, z
+
+    cm = cylinder_mesh(maxh=12.0)
+    eta = 2.0
+    S = StokesSolver(cm, bc="slip", eta_ref=eta, solver=solver)
+    S.set_viscosity(np.broadcast_to(to_mandel4(2 * eta * I4_DEV), (cm.mesh.ne, 6, 6)).copy())
+    S.solve(1.5)
+    u, p = S.up.components
+    ed = 1.5 / 3.0
+    ex = CF((ed * x / 2, ed * y / 2, -ed * z))
+    err = sqrt(Integrate((u - ex) ** 2, cm.mesh) / Integrate(ex**2, cm.mesh))
+    assert err < 1e-5
+    assert Integrate(p, cm.mesh) / Integrate(CF(1.0), cm.mesh) == pytest.approx(eta * ed, rel=1e-4)
+
+
+def test_fit_ellipse_exact_and_circle():
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    a, b, th = 40.0, 25.0, -0.6
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    xy = (R @ np.array([a * np.cos(t), b * np.sin(t)])).T + [1.0, 2.0]
+    f = output.fit_ellipse(xy)
+    assert f["method"] == "conic"
+    assert np.allclose(f["semi_axes"], [a, b])
+    assert f["angle"] == pytest.approx(th)
+    area, c, _ = output.polygon_moments(output.order_by_angle(xy))
+    assert c == pytest.approx([1.0, 2.0])
+    assert area == pytest.approx(np.pi * a * b, rel=0.01)
+
+
+def test_checkpoint_roundtrip(tmp_path):
+    arrays = {"x": np.arange(5.0), "A": np.eye(3)}
+    output.save_checkpoint(tmp_path / "c.npz", arrays, {"step": 3, "v": np.float64(1.5)})
+    back, meta = output.load_checkpoint(tmp_path / "c.npz")
+    assert meta == {"step": 3, "v": 1.5}
+    assert np.array_equal(back["x"], arrays["x"])
+    assert not list(tmp_path.glob("*.tmp"))
+    output.atomic_write_json(tmp_path / "r.json", {"a": np.array([1.0, np.nan])})
+    assert (tmp_path / "r.json").read_text().replace(" ", "").replace("\n", "") == (
+        '{"a":[1.0,null]}'
+    )

@@ -1,0 +1,87 @@
+"""Verification of the FE squeeze flow (paper Section 4.2) on coarse meshes.
+
+The strongest check: lubricated squeeze with a homogeneous A has a homogeneous exact solution (a
+linear velocity), which P2 represents exactly, so the FE run must reproduce the analytical ODE of
+Section 4.1 (fiberflow.analytic.lubricated) up to the time integration and solver tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ngsolve")
+
+from fiberflow.analytic.lubricated import squeeze  # noqa: E402
+from fiberflow.fem import paper_A0, simulate  # noqa: E402
+
+SLIP = {"bc": "slip", "maxh": 15.0, "n_steps": 25, "compression": 0.5, "progress": False}
+NOSLIP = {"bc": "noslip", "maxh": 15.0, "layers": 2, "n_steps": 5, "compression": 0.14,
+          "progress": False, "nl_tol": 3e-4}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def lubricated():
+    return {m: simulate(paper_A0(), m, beta=99.0, **SLIP) for m in ("tensorial", "iiso")}
+
+
+@pytest.fixture(scope="module")
+def nonlubricated():
+    return {m: simulate(paper_A0(), m, beta=99.0, **NOSLIP) for m in ("tensorial", "iiso")}
+
+
+@pytest.mark.parametrize("model", ["tensorial", "iiso"])
+def test_lubricated_matches_analytic(lubricated, model):
+    fe = lubricated[model]
+    an = squeeze(paper_A0(), model, beta=99.0, compression=fe.compression, eta=1e5)
+    assert fe.compression[-1] == pytest.approx(0.5)
+    np.testing.assert_allclose(fe.semi_axes[-1], an.semi_axes[-1], rtol=5e-3)
+    np.testing.assert_allclose(fe.semi_axes[1:], an.semi_axes[1:], rtol=5e-3)
+    # the analytic run moves the plate at a constant speed; the FE one with a smooth step:
+    # for a rate-linear stress the force scales with the instantaneous speed
+    k = fe.plate_speed > 0
+    np.testing.assert_allclose(fe.force[k] / fe.plate_speed[k], an.force[k] / 1.0, rtol=1e-2)
+    np.testing.assert_allclose(fe.A[-1], an.A[-1], atol=2e-3)
+    assert fe.volume_error < 2e-3  # 25 steps; < 1e-4 at the default 100 steps
+    if model == "tensorial":
+        assert abs(np.degrees(fe.angle[-1] - an.angle[-1])) < 1.0
+        assert fe.axis_ratio[-1] > 1.6
+    else:
+        assert abs(fe.axis_ratio[-1] - 1.0) < 1e-3
+
+
+def test_lubricated_iiso_force_above_tensorial(lubricated):
+    assert np.all(lubricated["iiso"].force[1:] > lubricated["tensorial"].force[1:])
+    ratio = lubricated["iiso"].force[1] / lubricated["tensorial"].force[1]
+    assert ratio == pytest.approx(2, rel=0.2)  # DESIGN.md section 4: about 2 initially
+
+
+def test_nonlubricated_iiso_stays_circular(nonlubricated):
+    r = nonlubricated["iiso"]
+    assert r.compression[-1] == pytest.approx(0.14)
+    assert np.all(np.abs(r.axis_ratio - 1.0) < 0.01)
+    assert np.all(r.iterations[1:] >= 1)
+
+
+def test_nonlubricated_tensorial_elliptical_perpendicular(nonlubricated):
+    r = nonlubricated["tensorial"]
+    assert r.axis_ratio[-1] > 1.02
+    # fibers along +45 degrees, the major axis along -45 degrees
+    assert np.degrees(r.angle[-1]) == pytest.approx(-45.0, abs=5.0)
+    # no-slip: the outline at the plate does not move
+    np.testing.assert_allclose(r.semi_axes_top[-1], 30.0, rtol=1e-3)
+    # the sample bulges: midplane outline grows
+    assert r.semi_axes[-1, 1] > 30.0
+
+
+def test_nonlubricated_iiso_force_above_tensorial(nonlubricated):
+    assert np.all(nonlubricated["iiso"].force[1:] > nonlubricated["tensorial"].force[1:])
+
+
+def test_iterative_solver_matches_direct():
+    kw = {"bc": "noslip", "maxh": 15.0, "layers": 2, "compression": 0.03, "n_steps": 2,
+          "progress": False}  # fmt: skip
+    d = simulate(paper_A0(), "tensorial", solver="direct", **kw)
+    i = simulate(paper_A0(), "tensorial", solver="iterative", linear_tol=1e-12, **kw)
+    np.testing.assert_allclose(i.force, d.force, rtol=1e-6)
+    np.testing.assert_allclose(i.semi_axes, d.semi_axes, rtol=1e-8)
