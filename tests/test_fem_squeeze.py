@@ -85,3 +85,16 @@ def test_iterative_solver_matches_direct():
     i = simulate(paper_A0(), "tensorial", solver="iterative", linear_tol=1e-12, **kw)
     np.testing.assert_allclose(i.force, d.force, rtol=1e-6)
     np.testing.assert_allclose(i.semi_axes, d.semi_axes, rtol=1e-8)
+
+
+def test_newtonian_lubricated_matches_analytic():
+    """Newtonian (one viscosity tensor for all elements) runs and matches the exact solution.
+
+    Tolerance 0.5 % on semi-axes and force: 4 steps of the second-order update to 10 % compression
+    leave a time-discretization error of about 2e-4 (semi-axes) and 1.3e-3 (force) here.
+    """
+    r = simulate(paper_A0(), "newtonian", beta=0.0, compression=0.1, bc="slip", maxh=15,
+                 n_steps=4, progress=False)  # fmt: skip
+    a = squeeze(paper_A0(), "newtonian", beta=0.0, compression=0.1)
+    np.testing.assert_allclose(r.semi_axes[-1], a.semi_axes[-1], rtol=5e-3)
+    np.testing.assert_allclose(r.force[-1], a.force[-1], rtol=5e-3)

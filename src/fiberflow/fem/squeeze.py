@@ -293,7 +293,8 @@ class SqueezeFE:
             T = 0.5 * (T + np.swapaxes(T, -1, -2))  # minor symmetry in (k, l)
         else:
             T = self.vm.viscosity_tensor(AA, D) if self.nonlinear else self.vm.viscosity_tensor(AA)
-        return to_mandel4(T)
+        # Newtonian returns one tensor for all elements: broadcast it to the batch.
+        return np.broadcast_to(to_mandel4(T), (len(A), 6, 6)).copy()
 
     # ------------------------------------------------------------------------------- solving
     def solve(self, A: Array, w: float, D_guess: Array, step: int) -> tuple[int, Array, float]:
