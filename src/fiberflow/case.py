@@ -263,7 +263,7 @@ def _check_law(key: str, table: Mapping[str, Any]) -> dict[str, Any]:
     fields = SHEAR_THINNING_LAWS[law]
     out = {"law": law}
     out.update(
-        _check_table(
+        check_table(
             key, {k: v for k, v in table.items() if k != "law"}, fields, extra_allowed=("law",)
         )
     )
@@ -398,7 +398,7 @@ def _unknown(key: str, name: str, allowed: list[str]) -> CaseError:
     return CaseError(f"unknown key {where}{name!r}; allowed here: {', '.join(allowed)}")
 
 
-def _check_table(
+def check_table(
     key: str,
     table: Mapping[str, Any],
     fields: Mapping[str, Field],
@@ -454,42 +454,63 @@ class Case:
         return Path(folder) if folder else Path("results") / self.name
 
 
-def parse_case(text: str, source: Path | None = None) -> Case:
-    """Validate the TOML ``text`` of a case file; raise :class:`CaseError` on the first problem."""
+def read_toml(text: str, source: Path | None, validate: Callable[[dict], Any]) -> Any:
+    """Parse TOML ``text`` and apply ``validate``; every :class:`CaseError` is prefixed with the
+    file name. Shared by every case-file format of fiberflow (squeeze, disk)."""
     where = f"{source}: " if source else ""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{where}not valid TOML: {exc}") from exc
     try:
-        return Case(_validate(raw), source)
+        return validate(raw)
     except CaseError as exc:
         raise CaseError(f"{where}{exc}") from None
 
 
-def load_case(path: str | Path) -> Case:
-    """Read and validate a case file."""
+def read_text(path: str | Path) -> tuple[str, Path]:
+    """The text of a case file, or a :class:`CaseError` saying why it cannot be read."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8"), path
     except OSError as exc:
         raise CaseError(f"cannot read case file {path}: {exc.strerror or exc}") from exc
-    return parse_case(text, path)
+
+
+def validate_tables(
+    raw: Mapping[str, Any],
+    schema: Mapping[str, Mapping[str, Field]],
+    top_level: Mapping[str, Field],
+) -> dict[str, Any]:
+    """Check every table of ``raw`` against ``schema`` (and loose keys against ``top_level``),
+    filling defaults; unknown keys and bad values raise :class:`CaseError` naming them."""
+    data: dict[str, Any] = {}
+    for name, value in raw.items():
+        if name in schema:
+            if not isinstance(value, dict):
+                raise CaseError(f"[{name}] must be a table, got {_type_name(value)} {value!r}")
+            data[name] = check_table(name, value, schema[name])
+        elif name in top_level:
+            data[name] = top_level[name].check(name, value)
+        else:
+            raise _unknown("", name, list(top_level) + [f"[{s}]" for s in schema])
+    for name, fields in schema.items():
+        data.setdefault(name, check_table(name, {}, fields))
+    return data
+
+
+def parse_case(text: str, source: Path | None = None) -> Case:
+    """Validate the TOML ``text`` of a case file; raise :class:`CaseError` on the first problem."""
+    return Case(read_toml(text, source, _validate), source)
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a case file."""
+    return parse_case(*read_text(path))
 
 
 def _validate(raw: Mapping[str, Any]) -> dict[str, Any]:
-    data: dict[str, Any] = {}
-    for name, value in raw.items():
-        if name in SCHEMA:
-            if not isinstance(value, dict):
-                raise CaseError(f"[{name}] must be a table, got {_type_name(value)} {value!r}")
-            data[name] = _check_table(name, value, SCHEMA[name])
-        elif name in TOP_LEVEL:
-            data[name] = TOP_LEVEL[name].check(name, value)
-        else:
-            raise _unknown("", name, list(TOP_LEVEL) + [f"[{s}]" for s in SCHEMA])
-    for name, fields in SCHEMA.items():
-        data.setdefault(name, _check_table(name, {}, fields))
+    data = validate_tables(raw, SCHEMA, TOP_LEVEL)
     _cross_checks(data)
     return data
 

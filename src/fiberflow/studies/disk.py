@@ -38,7 +38,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -50,11 +49,15 @@ from fiberflow.case import (
     CaseError,
     Field,
     boolean,
+    check_table,
     choice,
     integer,
     matrix3,
     number,
+    read_text,
+    read_toml,
     string,
+    validate_tables,
     vector,
 )
 from fiberflow.studies._plot import pyplot
@@ -73,7 +76,7 @@ def _eta(key: str, v: Any) -> Any:
         return number(0, lo_open=True)(key, v)
     law = choice(*SHEAR_THINNING_LAWS)(f"{key}.law", v.get("law", ""))
     out = {"law": law}
-    out.update(_check_table(key, {k: x for k, x in v.items() if k != "law"},
+    out.update(check_table(key, {k: x for k, x in v.items() if k != "law"},
                             SHEAR_THINNING_LAWS[law], ("law",)))  # fmt: skip
     return out
 
@@ -163,63 +166,21 @@ TOP_LEVEL = {"title": Field(string, None, "one-line description"),
              "description": Field(string, None, "free text")}  # fmt: skip
 
 
-def _check_table(key: str, table: Mapping[str, Any], fields: Mapping[str, Field],
-                 extra: tuple[str, ...] = ()) -> dict[str, Any]:  # fmt: skip
-    out: dict[str, Any] = {}
-    for name, value in table.items():
-        if name not in fields:
-            where = f"{key}." if key else ""
-            raise CaseError(f"unknown key {where}{name!r}; allowed here: "
-                            f"{', '.join(list(extra) + list(fields))}")  # fmt: skip
-        out[name] = fields[name].check(f"{key}.{name}" if key else name, value)
-    for name, f in fields.items():
-        if name not in out:
-            if f.required:
-                raise CaseError(f"{key}.{name} is required ({f.doc})")
-            out[name] = f.default
-    return out
-
-
 def parse_disk_case(text: str, source: Path | None = None) -> dict[str, Any]:
     """Validate a disk case (TOML text); returns ``{section: {key: value}}`` with defaults.
 
     Raises :class:`fiberflow.case.CaseError` naming the offending key and value.
     """
-    where = f"{source}: " if source else ""
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{where}not valid TOML: {exc}") from exc
-    try:
-        return _validate(raw)
-    except CaseError as exc:
-        raise CaseError(f"{where}{exc}") from None
+    return read_toml(text, source, _validate)
 
 
 def load_disk_case(path: str | Path) -> dict[str, Any]:
     """Read and validate a disk case file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CaseError(f"cannot read case file {path}: {exc.strerror or exc}") from exc
-    return parse_disk_case(text, path)
+    return parse_disk_case(*read_text(path))
 
 
 def _validate(raw: Mapping[str, Any]) -> dict[str, Any]:
-    data: dict[str, Any] = {}
-    for name, value in raw.items():
-        if name in DISK_SCHEMA:
-            if not isinstance(value, dict):
-                raise CaseError(f"[{name}] must be a table, got {value!r}")
-            data[name] = _check_table(name, value, DISK_SCHEMA[name])
-        elif name in TOP_LEVEL:
-            data[name] = TOP_LEVEL[name].check(name, value)
-        else:
-            raise CaseError(f"unknown key {name!r}; allowed here: "
-                            + ", ".join(list(TOP_LEVEL) + [f"[{s}]" for s in DISK_SCHEMA]))
-    for name, fields in DISK_SCHEMA.items():
-        data.setdefault(name, _check_table(name, {}, fields))
+    data = validate_tables(raw, DISK_SCHEMA, TOP_LEVEL)
     _cross_checks(data)
     return data
 
