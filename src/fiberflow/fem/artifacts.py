@@ -24,18 +24,19 @@ cylinder into an ellipse, and attributes the elliptical IISO squeeze flows of it
     the local spacing: ``maxh`` in plane, the layer thickness through the height; rim nodes slide
     along the circle and plate nodes stay on the plates, so the initial geometry is unchanged;
     reproducible with ``seed``), ``symmetric=False`` (full height, no midplane symmetry imposed)
-    and ``mesh_kind="occ"`` (netgen's unstructured tetrahedra, no layer structure). Note: the
-    curved-side reference of ``SqueezeFE`` (``GridFunction.Set`` of the radial projection) moves
-    rim vertices by up to ~0.01 mm, so a jittered mesh starts with ``a/b - 1 ~ 1e-5`` (maxh 10);
-    measure the growth ``a/b(c) - a/b(0)``.
+    and ``mesh_kind="occ"`` (netgen's unstructured tetrahedra, no layer structure). The
+    curved-side reference of ``SqueezeFE`` moves only the midside (edge) dofs of the rim, so the
+    rim vertices of a jittered mesh stay on the circle and the run starts circular.
 
 Not reproduced: explicit contact (the plates are exact Dirichlet conditions here), mass scaling
 and inertia of explicit dynamics, Eulerian advection. Rounding is represented by the jitter.
 
-Implementation: :class:`ArtifactSqueezeFE` subclasses :class:`fiberflow.fem.squeeze.SqueezeFE`
-(overrides :meth:`solve` for the lag) and the time loop is the private ``_Run`` of
-:mod:`fiberflow.fem.squeeze` (second-order Adams-Bashforth node update, started by the explicit
-midpoint rule), so that everything except the named practice is the consistent code path.
+Implementation: :func:`simulate_artifacts` is :func:`fiberflow.fem.squeeze.simulate` with its
+numerics hooks: ``mesh`` (option c), ``fe_factory`` (:class:`ArtifactSqueezeFE`, which subclasses
+:class:`fiberflow.fem.squeeze.SqueezeFE` and overrides :meth:`solve` for the lag, option a),
+``D_init`` (option b) and ``integrator="euler"`` (``forward_euler``; otherwise the second-order
+Adams-Bashforth node update, started by the explicit midpoint rule), so that everything except
+the named practice is the consistent code path.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -395,54 +397,29 @@ def simulate_artifacts(
     vm = _sq._model(model, eta, beta)
     A0 = check_orientation(np.asarray(A0, dtype=float), name="A0")
     _check_inputs(A0, compression, bc, symmetric, ramp)
-    n_steps = n_steps or max(1, math.ceil(compression / 0.01))
-    key = closure_name(closure)
-    fe = build_fe(vm, opts, bc=bc, maxh=maxh, layers=layers, symmetric=symmetric,
-                  mesh_kind=mesh_kind, closure=key, h0=h0, r0=r0, plate_speed=plate_speed,
-                  orientation=_advance(orientation_model, key, xi, Ci), solver=solver,
-                  graddiv=graddiv, friction=friction, nl_tol=nl_tol, max_nonlinear=max_nonlinear,
-                  picard_steps=picard_steps, nonlinear_method=nonlinear_method,
-                  linear_tol=linear_tol, min_jacobian=min_jacobian)  # fmt: skip
-    cm = fe.cm
-    T = compression * h0 / plate_speed / (1.0 - ramp / 2.0)
-    motion = _sq.PlateMotion(plate_speed, ramp * T)
-    c_grid = np.linspace(0.0, compression, n_steps + 1)
-    t_grid = np.array([motion.time_at(c * h0) for c in c_grid])
-    meta = {"model": type(vm).__name__, "beta": getattr(vm, "beta", None), "bc": bc,
-            "maxh": cm.maxh, "layers": cm.layers, "symmetric": symmetric, "mesh_kind": mesh_kind,
-            "n_steps": n_steps, "compression": compression, "ne": cm.mesh.ne,
-            "ndof": fe.S.ndof, "closure": key, "xi": xi, "Ci": Ci}  # fmt: skip
-    run_cls = _EulerRun if opts.forward_euler else _sq._Run
-    run = run_cls(fe, meta, c_grid, t_grid, motion, A0, out, None, progress)
-    run.D_guess = _initial_rates(fe, vm, run.A, opts.initial_velocity)
-    run.info["artifacts"] = _options_record(opts)
-    return run.execute()
+    maxh = maxh if maxh is not None else _default_maxh(bc)
+    cm = artifact_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind,
+                       jitter=opts.jitter, seed=opts.seed)  # fmt: skip
+    iv = opts.initial_velocity
+    consistent = iv is None or (isinstance(iv, str) and iv == "consistent")
+    r = _sq.simulate(
+        A0, vm, compression=compression, xi=xi, Ci=Ci, closure=closure, h0=h0, r0=r0, bc=bc,
+        symmetric=symmetric, n_steps=n_steps or max(1, math.ceil(compression / 0.01)),
+        plate_speed=plate_speed, ramp=ramp, orientation_model=orientation_model, solver=solver,
+        graddiv=graddiv, friction=friction, nl_tol=nl_tol, max_nonlinear=max_nonlinear,
+        picard_steps=picard_steps, linear_tol=linear_tol, min_jacobian=min_jacobian, out=out,
+        progress=progress, mesh=cm,
+        fe_factory=partial(ArtifactSqueezeFE, lagged=opts.lagged,
+                           nonlinear_method=nonlinear_method),
+        D_init=None if consistent else (lambda fe, A: _initial_rates(fe, vm, A, iv)),
+        integrator="euler" if opts.forward_euler else "ab2",
+    )  # fmt: skip
+    r.info["artifacts"] = _options_record(opts)
+    return r
 
 
-class _EulerRun(_sq._Run):
-    """The time loop of ``SqueezeFE`` with a forward-Euler update (``forward_euler`` option):
-    ``x_{k+1} = x_k + dc h0 u_k / w_k`` and ``A_{k+1} = step(A_k, L_k / w_k, dc h0)``, one solve
-    per step (Hairer, Norsett & Wanner, *Solving ODEs I*, Sec. I.7)."""
-
-    def advance(self) -> None:
-        fe, k = self.fe, self.k
-        t0 = time.perf_counter()
-        h0 = fe.cm.h0
-        w, w_s, its, L, D = self.solve_at(self.c[k] * h0)
-        u = fe.S.up.components[0].vec.FV().NumPy() / w_s
-        self.record(w, w_s, its, D)
-        if k < self.n_steps:
-            dd = (self.c[k + 1] - self.c[k]) * h0
-            d = fe.disp.vec.FV().NumPy()
-            d[:] = d + dd * u
-            fe.set_plates(self.c[k + 1] * h0)
-            self.A = fe.orient(self.A, L, dd)
-            if not (np.all(np.isfinite(d)) and np.all(np.isfinite(self.A))):
-                raise _sq.NonFiniteError(k + 1, "non-finite displacement or orientation")
-            fe.check_mesh(k + 1)
-        self.hist["iterations"][-1] = its
-        self.hist["wall_time"][-1] = time.perf_counter() - t0
-        self.k = k + 1
+def _default_maxh(bc: str) -> float:
+    return 10.0 if bc == "slip" else 6.0
 
 
 def build_fe(
@@ -462,7 +439,7 @@ def build_fe(
 ) -> ArtifactSqueezeFE:
     """The mesh (option c) and the solver (option a) of one run; ``maxh`` defaults to 10 mm
     (slip) or 6 mm (no-slip)."""
-    maxh = maxh if maxh is not None else (10.0 if bc == "slip" else 6.0)
+    maxh = maxh if maxh is not None else _default_maxh(bc)
     cm = artifact_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind,
                        jitter=opts.jitter, seed=opts.seed)  # fmt: skip
     solver_kw.setdefault("orientation", _advance(None, closure, 1.0, 0.0))

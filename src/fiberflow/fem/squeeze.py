@@ -75,6 +75,7 @@ __all__ = [
 Array = NDArray[np.float64]
 DEFAULT_ETA = 1.0e5
 PA_MM2_TO_N = 1e-6
+_INTEGRATORS = ("ab2", "euler")
 
 
 # ------------------------------------------------------------------------------------- errors
@@ -268,14 +269,24 @@ class SqueezeFE:
         projection ``x (r0/r - 1)`` gives an isoparametric P2 geometry (error ``O(h^3)`` instead
         of ``O(h^2)`` in the radius, so the volume and the plate area are right to ~1e-5 on coarse
         meshes). The displacement is measured from this curved reference.
+
+        The rim vertices already lie on the circle, so only the edge (midside) dofs move: the
+        projection uses the dual (interpolating) basis (``Set(..., dual=True)``: vertex dofs are
+        point values, edge dofs moments), and the vertex dofs are then set to exactly zero. A
+        plain ``Set`` is a local L2 fit that moves the rim vertices by up to ~0.01 mm (maxh 10),
+        which a jittered mesh showed as an initial ``a/b - 1 ~ 1e-5``.
         """
         from ngsolve import CF, sqrt, x, y
 
         r0 = self.cm.r0
         rr = sqrt(x * x + y * y)
         self.disp.Set(CF((x * (r0 / rr - 1.0), y * (r0 / rr - 1.0), 0.0)),
-                      definedon=self.mesh.Boundaries("side"))  # fmt: skip
-        self.disp0 = self.disp.vec.FV().NumPy().copy()
+                      definedon=self.mesh.Boundaries("side"), dual=True)  # fmt: skip
+        d = self.disp.vec.FV().NumPy()
+        n1 = len(d) // 3  # vertex dofs come first in each component
+        for c in range(3):
+            d[c * n1 : c * n1 + self.nv] = 0.0
+        self.disp0 = d.copy()
 
     # ---------------------------------------------------------------- per-element quantities
     def element_L(self) -> Array:
@@ -491,6 +502,10 @@ def simulate(
     resume: bool = False,
     vtk_every: int | None = None,
     progress: bool = True,
+    mesh: CylinderMesh | None = None,
+    fe_factory: Callable[..., SqueezeFE] | None = None,
+    D_init: Array | Callable[[SqueezeFE, Array], Array] | None = None,
+    integrator: str = "ab2",
 ) -> FEResult:
     """Finite-element squeeze flow of the paper's cylinder (Section 4.2); see the module docstring.
 
@@ -524,7 +539,24 @@ def simulate(
     out: output folder (``results.json``, ``checkpoint.npz``, ``vtk/squeeze.pvd``); ``resume``
         continues from its checkpoint. ``vtk_every``: VTU output interval in steps.
     progress: show a rich progress bar.
+
+    Hooks for studying the numerics (:mod:`fiberflow.fem.artifacts`); the defaults are the
+    consistent code path and none of them is a recommended setting:
+
+    mesh: a prebuilt :class:`~fiberflow.fem.mesh.CylinderMesh` (e.g. jittered) used instead of
+        :func:`~fiberflow.fem.mesh.cylinder_mesh`; its ``h0``, ``r0`` and ``symmetric`` must match
+        the arguments, ``maxh``/``layers``/``mesh_kind`` are then ignored. The run deforms it.
+    fe_factory: a callable with the constructor signature of :class:`SqueezeFE` (e.g. a
+        subclass, or a ``functools.partial`` of one) used instead of :class:`SqueezeFE`.
+    D_init: the initial element rates ``D`` (1/s; an ``(ne, 3, 3)`` array, or a callable
+        ``f(fe, A) -> (ne, 3, 3)`` evaluated once the solver is built, ``A`` the element
+        orientations): the starting guess of the first nonlinear solve (and, for a lagged
+        viscosity, its seed) instead of the equibiaxial ``diag(1/2, 1/2, -1)``.
+    integrator: ``"ab2"`` (second-order Adams-Bashforth, midpoint start; default) or
+        ``"euler"`` (forward Euler, one solve per step, first order).
     """
+    if integrator not in _INTEGRATORS:
+        raise ValueError(f"integrator must be one of {_INTEGRATORS}, got {integrator!r}")
     vm = _model(model, eta, beta)
     A0 = check_orientation(np.asarray(A0, dtype=float), name="A0")
     if A0.shape != (3, 3):
@@ -555,8 +587,17 @@ def simulate(
         np.asarray(vm.eta_at(np.diag([0.5, 0.5, -1.0]) * plate_speed / h0))
     )
     t_setup = time.perf_counter()
-    cm = cylinder_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind)
-    fe = SqueezeFE(cm, vm, bc=bc, closure=key, orientation=advance, solver=solver,
+    if mesh is None:
+        cm = cylinder_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind)
+    else:
+        cm = mesh
+        if (cm.h0, cm.r0, cm.symmetric) != (h0, r0, symmetric):
+            raise ValueError(
+                f"mesh is for h0={cm.h0}, r0={cm.r0}, symmetric={cm.symmetric}; the run asks "
+                f"for h0={h0}, r0={r0}, symmetric={symmetric}"
+            )
+        maxh, mesh_kind = cm.maxh, cm.kind
+    fe = (fe_factory or SqueezeFE)(cm, vm, bc=bc, closure=key, orientation=advance, solver=solver,
                    graddiv=graddiv, friction=friction, nl_tol=nl_tol,
                    max_nonlinear=max_nonlinear, picard_steps=picard_steps,
                    min_jacobian=min_jacobian, eta_ref=eta_ref, linear_tol=linear_tol,
@@ -572,9 +613,11 @@ def simulate(
         "layers": cm.layers, "symmetric": symmetric, "mesh_kind": mesh_kind, "n_steps": n_steps,
         "compression": c_end, "plate_speed": plate_speed, "ramp": ramp, "solver": fe.S.solver,
         "ndof": fe.S.ndof, "ne": cm.mesh.ne, "graddiv": graddiv, "friction": friction,
-        "orientation_model": orientation_model,
+        "orientation_model": orientation_model, "integrator": integrator,
     }  # fmt: skip
-    run = _Run(fe, meta, c_grid, t_grid, motion, A0, out, vtk_every, progress)
+    run = _Run(fe, meta, c_grid, t_grid, motion, A0, out, vtk_every, progress, integrator)
+    if D_init is not None:
+        run.set_D_guess(D_init(fe, run.A) if callable(D_init) else D_init)
     if resume and out is not None and run.ckpt_path.exists():
         run.load()
     run.info["setup_seconds"] = time.perf_counter() - t_setup
@@ -584,7 +627,9 @@ def simulate(
 class _Run:
     """Time loop, histories, files (results.json, checkpoint.npz, VTU series)."""
 
-    def __init__(self, fe: SqueezeFE, meta, c_grid, t_grid, motion, A0, out, vtk_every, progress):
+    def __init__(self, fe: SqueezeFE, meta, c_grid, t_grid, motion, A0, out, vtk_every, progress,
+                 integrator: str = "ab2"):  # fmt: skip
+        self.integrator = integrator
         self.fe, self.meta, self.c, self.t, self.motion = fe, meta, c_grid, t_grid, motion
         self.n_steps = len(c_grid) - 1
         self.A = np.broadcast_to(A0, (fe.ne, 3, 3)).copy()
@@ -602,6 +647,15 @@ class _Run:
         self.progress = progress
         self.vtk = None
         self.speed_floor = 1e-3 * motion.speed
+
+    def set_D_guess(self, D: ArrayLike) -> None:
+        """Initial element rates (the ``D_init`` hook of :func:`simulate`), symmetrized."""
+        D = np.asarray(D, dtype=float)
+        if D.shape != (self.fe.ne, 3, 3):
+            raise ValueError(f"D_init must have shape ({self.fe.ne}, 3, 3), got {D.shape}")
+        if not np.all(np.isfinite(D)):
+            raise ValueError("D_init contains NaN or Inf")
+        self.D_guess = 0.5 * (D + np.swapaxes(D, 1, 2))
 
     # -------------------------------------------------------------------------- persistence
     def save(self) -> None:
@@ -745,7 +799,9 @@ class _Run:
         dd = (self.c[k + 1] - self.c[k]) * h0
         d = fe.disp.vec.FV().NumPy()
         d0, A0 = d.copy(), self.A
-        if self.u_prev is None:  # explicit midpoint start (one extra solve)
+        if self.integrator == "euler":  # forward Euler: the velocity of the step's start
+            u_eff, L_eff = u, L
+        elif self.u_prev is None:  # explicit midpoint start (one extra solve)
             d[:] = d0 + 0.5 * dd * u
             self.A = fe.orient(A0, L, 0.5 * dd)
             _, ws2, its2, L_eff, _ = self.solve_at((self.c[k] * h0) + 0.5 * dd)
