@@ -817,17 +817,9 @@ class _Run:
     def write_vtk(self) -> None:
         if not self.vtk_on:
             return
-        from ngsolve import VTKOutput
-
-        fe = self.fe
-        fe.gA.vec.FV().NumPy()[:] = self.A.reshape(-1)
         if self.vtk is None:
-            (self.out / "vtk").mkdir(parents=True, exist_ok=True)
-            u, p = fe.S.up.components
-            self.vtk = VTKOutput(fe.mesh, coefs=[u, p, fe.gA, fe.geta],
-                                 names=["velocity", "pressure", "A", "eta_iiso"],
-                                 filename=str(self.out / "vtk" / "disk"))  # fmt: skip
-        self.vtk.Do(time=float(self.motion.time(self.s[self.k])))
+            self.vtk = _out.VTKSeries(self.fe, self.out, "disk")
+        self.vtk.write(self.A, self.motion.time(self.s[self.k]))
 
     def record(self, U: float, its: int, D: Array) -> None:
         fe, s = self.fe, self.s[self.k]

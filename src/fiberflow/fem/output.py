@@ -148,3 +148,29 @@ def load_checkpoint(path: Path) -> tuple[dict[str, Array], dict[str, Any]]:
         arrays = {k: z[k] for k in z.files if k != "__meta__"}
         meta = json.loads(str(z["__meta__"]))
     return arrays, meta
+
+
+class VTKSeries:
+    """A ParaView series (``vtk/<name>.pvd`` + one ``.vtu`` per call) of an FE state: velocity,
+    pressure, the element orientation ``A`` (9 components) and ``eta_iiso``.
+
+    ``fe`` is a :class:`fiberflow.fem.squeeze.SqueezeFE` (or anything with ``mesh``, ``S.up``,
+    ``gA`` and ``geta``); the writer is created on the first call, so a run that fails before its
+    first good step leaves no empty series.
+    """
+
+    def __init__(self, fe: Any, folder: Path, name: str) -> None:
+        self.fe, self.folder, self.name, self._vtk = fe, Path(folder), name, None
+
+    def write(self, A: Array, time: float) -> None:
+        from ngsolve import VTKOutput
+
+        fe = self.fe
+        fe.gA.vec.FV().NumPy()[:] = np.asarray(A).reshape(-1)
+        if self._vtk is None:
+            (self.folder / "vtk").mkdir(parents=True, exist_ok=True)
+            u, p = fe.S.up.components
+            self._vtk = VTKOutput(fe.mesh, coefs=[u, p, fe.gA, fe.geta],
+                                  names=["velocity", "pressure", "A", "eta_iiso"],
+                                  filename=str(self.folder / "vtk" / self.name))  # fmt: skip
+        self._vtk.Do(time=float(time))

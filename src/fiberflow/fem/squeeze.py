@@ -715,17 +715,9 @@ class _Run:
     def write_vtk(self, time_: float) -> None:
         if self.out is None:
             return
-        from ngsolve import VTKOutput
-
-        fe = self.fe
-        fe.gA.vec.FV().NumPy()[:] = self.A.reshape(-1)
         if self.vtk is None:
-            (self.out / "vtk").mkdir(parents=True, exist_ok=True)
-            u, p = fe.S.up.components
-            self.vtk = VTKOutput(fe.mesh, coefs=[u, p, fe.gA, fe.geta],
-                                 names=["velocity", "pressure", "A", "eta_iiso"],
-                                 filename=str(self.out / "vtk" / "squeeze"))  # fmt: skip
-        self.vtk.Do(time=time_)
+            self.vtk = _out.VTKSeries(self.fe, self.out, "squeeze")
+        self.vtk.write(self.A, time_)
 
     # ------------------------------------------------------------------------------- steps
     def record(self, w: float, w_s: float, its: int, D: Array) -> None:
