@@ -214,3 +214,24 @@ def test_reproduce_ctrl_c_keeps_the_report_and_says_how_to_resume(
     assert data["studies"][1]["error"].startswith("not run: interrupted")
     assert data["verdict"] == "errored"
     assert "INTERRUPTED" in data["meta"]["mode"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [([], True), (["--quick"], False), (["--quick", "--extras"], True)],
+)
+def test_reproduce_default_mode_includes_the_sec6_studies(
+    tmp_path: Path, monkeypatch, argv: list[str], expected: bool
+) -> None:
+    """The full reproduction runs the disk and artifact studies; --quick only with --extras."""
+    from fiberflow.studies import registry
+
+    seen: dict[str, bool] = {}
+
+    def fake_run_all(out, quick, *, extras, **kw):
+        seen["extras"] = extras
+        return []
+
+    monkeypatch.setattr(registry, "run_all", fake_run_all)
+    main(["reproduce", *argv, "--out", str(tmp_path), "--no-progress"])
+    assert seen["extras"] is expected

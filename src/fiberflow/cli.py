@@ -132,8 +132,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from fiberflow.studies import registry
 
     out = Path(args.out)
+    # The Sec. 6 studies (disk, artifacts) belong to the full reproduction; --quick keeps to the
+    # paper's figures (its 5-minute budget) unless --extras asks for them.
+    extras = args.extras or not (args.quick or args.tiny)
     try:
-        studies = registry.select(args.only, args.extras)
+        studies = registry.select(args.only, extras)
     except ValueError as exc:
         _err(str(exc))
         return EXIT_USAGE
@@ -148,7 +151,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             out,
             args.quick,
             names=args.only,
-            extras=args.extras,
+            extras=extras,
             tiny=args.tiny,
             resume=args.resume,
             on_start=on_start,
@@ -207,7 +210,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--extras",
         action="store_true",
-        help="also run the studies beyond the paper's figures (disk, artifacts)",
+        help="with --quick: also run the Sec. 6 studies (disk, artifacts); the default mode "
+        "always runs them",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)  # test hook

@@ -30,7 +30,8 @@ class Study:
     reference: str
     fem: bool = False
     extra: bool = False
-    """Beyond the paper's figures (Sec. 6 follow-ups): run only with ``--only``/``--extras``."""
+    """Beyond the paper's figures (Sec. 6 follow-ups): in the default mode, or with ``--only`` /
+    ``--extras``; not in ``--quick`` alone."""
 
     def load(self) -> Callable[..., StudyResult]:
         """Import ``fiberflow.studies.<name>`` and return its ``run``."""
