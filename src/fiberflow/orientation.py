@@ -26,7 +26,13 @@ from numpy.typing import ArrayLike
 from scipy.integrate._ivp import dop853_coefficients as _d853
 
 from fiberflow.closures import closure_name, contract
-from fiberflow.tensors import Array, check_orientation, check_velocity_gradient
+from fiberflow.tensors import (
+    Array,
+    check_orientation,
+    check_velocity_gradient,
+    rotate2,
+    rotation_matrix,
+)
 
 __all__ = ["MODELS", "jeffery", "folgar_tucker", "rsc", "iard_rpr", "mrd", "integrate", "step"]
 
@@ -536,3 +542,9 @@ def step(
         k4 = rhs(y + h * k3, kin, closure=key, **params)
         y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return y
+
+
+def paper_A0(angle: float = np.pi / 4) -> Array:
+    """The paper's initial orientation (Sec. 4.2, after its ref. [7]): ``diag(0.81, 0.19, 0)`` in
+    material axes, rotated by ``angle`` (default ``+pi/4``) about ``e3``."""
+    return rotate2(np.diag([0.81, 0.19, 0.0]), rotation_matrix(angle))

@@ -47,7 +47,8 @@ from scipy.integrate import solve_ivp
 from .. import orientation as _orientation
 from ..closures import closure as _closure
 from ..closures import closure_name
-from ..tensors import check_orientation, rotate2, rotation_matrix
+from ..orientation import paper_A0
+from ..tensors import check_orientation
 from ..viscosity import IISO, EtaLike, Newtonian, Tensorial, ViscosityModel, get_model
 
 Array = NDArray[np.float64]
@@ -418,6 +419,3 @@ def _vol(F: Array, c: Array) -> float:
     return float(max(np.max(np.abs(np.linalg.det(F) - 1.0)), np.max(np.abs(F[:, 2, 2] - 1.0 + c))))
 
 
-def paper_A0(angle: float = np.pi / 4) -> Array:
-    """The paper's initial orientation (Sec. 4.2): ``diag(0.81, 0.19, 0)`` rotated about ``e3``."""
-    return rotate2(np.diag([0.81, 0.19, 0.0]), rotation_matrix(angle))

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .mesh import _orient, _orient_faces, _split_prisms
+from .mesh import _orient, _orient_faces, _split_prisms, side_faces
 
 __all__ = ["DiskMesh", "disk_mesh", "polar_triangulation", "netgen_triangulation"]
 
@@ -168,18 +168,6 @@ def _mesh2d(pts: Array, tris: IntArray, gate: IntArray, front: IntArray):
     return m
 
 
-def _side_faces(ring: IntArray, layers: int, npl: int) -> IntArray:
-    """Lateral quads of a ring split with the prism rule (diagonal ``j - i'`` for ``i < j``)."""
-    i0, i1 = ring, np.roll(ring, -1)
-    lo, hi = np.minimum(i0, i1), np.maximum(i0, i1)
-    out = []
-    for k in range(layers):
-        a, b = lo + k * npl, hi + k * npl
-        out.append(np.stack([a, b, a + npl], axis=1))
-        out.append(np.stack([b, a + npl, b + npl], axis=1))
-    return np.concatenate(out)
-
-
 def _mesh3d(pts: Array, tris: IntArray, gate: IntArray, front: IntArray, gap: float,
             layers: int):  # fmt: skip
     import netgen.meshing as ngm
@@ -200,7 +188,7 @@ def _mesh3d(pts: Array, tris: IntArray, gate: IntArray, front: IntArray, gap: fl
     faces = {1: _orient_faces(tris, xyz, np.tile(-ez, (len(tris), 1))),
              2: _orient_faces(tris + layers * npl, xyz, np.tile(ez, (len(tris), 1)))}  # fmt: skip
     for nr, ring, sign in ((3, gate, -1.0), (4, front, 1.0)):
-        f = _side_faces(ring, layers, npl)
+        f = side_faces(ring, layers, npl)
         c = xyz[f].mean(axis=1)
         faces[nr] = _orient_faces(f, xyz, sign * np.column_stack([c[:, :2], np.zeros(len(f))]))
     for nr, f in faces.items():

@@ -117,6 +117,18 @@ def _orient_faces(faces: NDArray, xyz: NDArray, outward: NDArray) -> NDArray:
     return out
 
 
+def side_faces(ring: NDArray, layers: int, npl: int) -> NDArray:
+    """Lateral quads of a ring split with the prism rule (diagonal ``j - i'`` for ``i < j``)."""
+    i0, i1 = ring, np.roll(ring, -1)
+    lo, hi = np.minimum(i0, i1), np.maximum(i0, i1)
+    out = []
+    for k in range(layers):
+        a, b = lo + k * npl, hi + k * npl
+        out.append(np.stack([a, b, a + npl], axis=1))
+        out.append(np.stack([b, a + npl, b + npl], axis=1))
+    return np.concatenate(out)
+
+
 def _layered(h: float, r0: float, maxh: float, layers: int, bottom: str):
     import netgen.meshing as ngm
 
@@ -139,14 +151,7 @@ def _layered(h: float, r0: float, maxh: float, layers: int, bottom: str):
     bot = _orient_faces(tris, xyz, np.tile(-ez, (len(tris), 1)))
     top = _orient_faces(tris + layers * npl, xyz, np.tile(ez, (len(tris), 1)))
     # lateral quads (ring[i], ring[i+1]) split with the same rule as the prisms
-    i0, i1 = ring, np.roll(ring, -1)
-    lo_, hi_ = np.minimum(i0, i1), np.maximum(i0, i1)
-    side = []
-    for k in range(layers):
-        a, b = lo_ + k * npl, hi_ + k * npl
-        side.append(np.stack([a, b, a + npl], axis=1))
-        side.append(np.stack([b, a + npl, b + npl], axis=1))
-    side = np.concatenate(side)
+    side = side_faces(ring, layers, npl)
     cen = xyz[side].mean(axis=1)
     side = _orient_faces(side, xyz, np.column_stack([cen[:, :2], np.zeros(len(side))]))
     for nr, faces in ((1, bot), (2, top), (3, side)):

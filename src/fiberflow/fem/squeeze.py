@@ -55,7 +55,8 @@ from numpy.typing import ArrayLike, NDArray
 from .. import orientation as _orientation
 from ..closures import closure as _closure
 from ..closures import closure_name
-from ..tensors import check_orientation, rotate2, rotation_matrix, to_mandel4
+from ..orientation import paper_A0
+from ..tensors import check_orientation, to_mandel4
 from ..viscosity import IISO, ShearThinning, eta_iiso, get_model
 from . import output as _out
 from .mesh import CylinderMesh, cylinder_mesh
@@ -102,11 +103,6 @@ class NonFiniteError(SimulationError):
 
 
 # ------------------------------------------------------------------------------------- helpers
-def paper_A0() -> Array:
-    """The paper's initial orientation: ``R(pi/4) diag(0.81, 0.19, 0) R^T`` (Section 4.2)."""
-    return rotate2(np.diag([0.81, 0.19, 0.0]), rotation_matrix(np.pi / 4))
-
-
 def smooth_step(xi: ArrayLike) -> Array:
     """Abaqus smooth step ``xi^3 (10 - 15 xi + 6 xi^2)`` clipped to ``[0, 1]`` (C2 continuous)."""
     x = np.clip(np.asarray(xi, dtype=float), 0.0, 1.0)

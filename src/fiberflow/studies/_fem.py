@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from fiberflow.orientation import paper_A0
 from fiberflow.studies.base import SETTINGS, StudyUnavailable, level, write_json
 
 ETA = 1.0e5  # Pa s, as fiberflow.analytic.lubricated.DEFAULT_ETA (unreadable in the OCR)
@@ -25,11 +26,6 @@ BETA = 99.0  # R_s = 100
 H0, D0 = 6.0, 60.0
 
 
-def paper_A0() -> np.ndarray:
-    """``diag(0.81, 0.19, 0)`` in material axes, rotated by ``+pi/4`` about ``e3``."""
-    from fiberflow.tensors import rotate2, rotation_matrix
-
-    return rotate2(np.diag([0.81, 0.19, 0.0]), rotation_matrix(np.pi / 4.0))
 
 
 @dataclass(frozen=True)

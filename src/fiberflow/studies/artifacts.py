@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from fiberflow.fem.artifacts import mode2_rates, noisy_rates
+from fiberflow.orientation import paper_A0
 from fiberflow.studies._plot import pyplot
 from fiberflow.studies.base import Claim, StudyResult, level, save_figure, write_json
 
@@ -66,11 +67,6 @@ CIRCLE_TOL = 1e-5  # consistent slip: D iterated to 1e-7 and a 1e-6 friction; me
 NOISE_AMPLITUDE = 0.5  # relative amplitude of the user-supplied random initial rate field
 
 
-def paper_A0() -> np.ndarray:
-    """``R(pi/4) diag(0.81, 0.19, 0) R^T`` (Sec. 4.2)."""
-    from fiberflow.tensors import rotate2, rotation_matrix
-
-    return rotate2(np.diag([0.81, 0.19, 0.0]), rotation_matrix(np.pi / 4.0))
 
 
 @dataclass(frozen=True)
