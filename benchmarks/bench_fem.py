@@ -4,10 +4,13 @@ One "step" of the Lagrangian squeeze driver with the tensorial model (paper A0, 
 plates, symmetric half mesh): closure + Mandel viscosity, assembly, linear solve, orientation
 update. Each size runs in its own subprocess so that the peak RSS is that of the size alone.
 Two steps are timed: the first (with the factorization) and the second (the iterative solver
-reuses the factor; the direct solver refactors).
+reuses the factor; the direct solver refactors). The iterative solver runs with both velocity
+factorizations, MKL PARDISO and NGSolve's sparse Cholesky, in the same run (``--factor``).
 
-    .venv/bin/python benchmarks/bench_fem.py                      # default sizes, both solvers
-    .venv/bin/python benchmarks/bench_fem.py --maxh 2.2 1.5 --solver iterative
+    .venv/bin/python benchmarks/bench_fem.py        # ~60k, 150k, 370k DOFs; direct at 60k only
+    .venv/bin/python benchmarks/bench_fem.py --mesh 2.2 1.24:6 --solver iterative --factor pardiso
+
+A mesh is ``maxh`` or ``maxh:layers`` (element layers through the half height).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import sys
 import time
 
 
-def one(maxh: float, solver: str, bc: str) -> dict:
+def one(maxh: float, layers: int | None, solver: str, factor: str, bc: str) -> dict:
     import numpy as np
 
     from fiberflow import orientation
@@ -29,11 +32,11 @@ def one(maxh: float, solver: str, bc: str) -> dict:
     t0 = time.perf_counter()
     from fiberflow.fem.mesh import cylinder_mesh
 
-    cm = cylinder_mesh(maxh=maxh)
+    cm = cylinder_mesh(maxh=maxh, layers=layers)
     vm = _model("tensorial", None, None)
     fe = SqueezeFE(cm, vm, bc=bc, closure="IBOF", orientation=None, solver=solver, graddiv=100.0,
                    friction=1e-6, nl_tol=1e-6, max_nonlinear=30, picard_steps=2,
-                   min_jacobian=0.05, eta_ref=1e5, linear_tol=1e-8)  # fmt: skip
+                   min_jacobian=0.05, eta_ref=1e5, linear_tol=1e-8, factor=factor)  # fmt: skip
     setup = time.perf_counter() - t0
     A = np.broadcast_to(paper_A0(), (fe.ne, 3, 3)).copy()
     rows = []
@@ -50,40 +53,59 @@ def one(maxh: float, solver: str, bc: str) -> dict:
         to = time.perf_counter() - t2
         rows.append({"step": k, "total_s": time.perf_counter() - t1, "viscosity_s": tv,
                      "assembly_s": info.assembly_seconds, "solve_s": info.seconds,
-                     "iterations": info.iterations, "orientation_s": to})  # fmt: skip
+                     "iterations": info.iterations, "orientation_s": to,
+                     "factor_s": fe.S.factor_seconds if info.refactored else 0.0})  # fmt: skip
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # GiB (ru_maxrss in KiB)
-    return {"maxh": maxh, "ndof": fe.S.ndof, "ne": fe.ne, "solver": fe.S.solver, "bc": bc,
-            "setup_s": setup, "steps": rows, "peak_GiB": peak}  # fmt: skip
+    kind = fe.S.solver if fe.S.solver == "direct" else f"{fe.S.solver}/{fe.S.factor}"
+    return {"maxh": maxh, "layers": cm.layers, "ndof": fe.S.ndof, "ne": fe.ne, "solver": kind,
+            "bc": bc, "setup_s": setup, "steps": rows, "peak_GiB": peak}  # fmt: skip
+
+
+def _mesh(text: str) -> tuple[float, int | None]:
+    h, _, layers = text.partition(":")
+    return float(h), int(layers) if layers else None
+
+
+def _runs(a) -> list[tuple[str, str, str]]:
+    """(solver, factor, mesh) triples; the direct solver only on the smallest mesh by default."""
+    runs = []
+    for solver in a.solver:
+        factors = a.factor if solver == "iterative" else ["auto"]
+        meshes = a.mesh if (solver != "direct" or a.direct_all) else a.mesh[:1]
+        runs += [(solver, f, m) for f in factors for m in meshes]
+    return runs
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--maxh", type=float, nargs="*", default=[2.2, 1.5, 1.15])
-    p.add_argument("--solver", nargs="*", default=["direct", "iterative"])
+    p.add_argument("--mesh", nargs="*", default=["2.2", "1.6", "1.24:6"])
+    p.add_argument("--solver", nargs="*", default=["iterative", "direct"])
+    p.add_argument("--factor", nargs="*", default=["pardiso", "sparsecholesky"])
+    p.add_argument("--direct-all", action="store_true", help="direct solver on every mesh")
     p.add_argument("--bc", default="noslip")
     p.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--json", default=None)
     a = p.parse_args()
     if a.one:
-        print(json.dumps(one(a.maxh[0], a.solver[0], a.bc)))
+        h, layers = _mesh(a.mesh[0])
+        print(json.dumps(one(h, layers, a.solver[0], a.factor[0], a.bc)))
         return
     out = []
-    print(f"{'solver':9s} {'maxh':>5s} {'ndof':>8s} {'step1 s':>8s} {'step2 s':>8s} "
+    print(f"{'solver':26s} {'mesh':>7s} {'ndof':>8s} {'step1 s':>8s} {'step2 s':>8s} "
           f"{'asm s':>6s} {'its':>4s} {'peak GiB':>8s}")  # fmt: skip
-    for solver in a.solver:
-        for h in a.maxh:
-            cmd = [sys.executable, __file__, "--one", "--maxh", str(h), "--solver", solver,
-                   "--bc", a.bc]  # fmt: skip
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                print(f"{solver:9s} {h:5.2f} failed: {res.stderr.strip().splitlines()[-1:]}")
-                continue
-            d = json.loads(res.stdout.strip().splitlines()[-1])
-            out.append(d)
-            s1, s2 = d["steps"]
-            print(f"{solver:9s} {h:5.2f} {d['ndof']:8d} {s1['total_s']:8.1f} {s2['total_s']:8.1f} "
-                  f"{s2['assembly_s']:6.2f} {s2['iterations']:4d} {d['peak_GiB']:8.2f}",
-                  flush=True)  # fmt: skip
+    for solver, factor, mesh in _runs(a):
+        cmd = [sys.executable, __file__, "--one", "--mesh", mesh, "--solver", solver,
+               "--factor", factor, "--bc", a.bc]  # fmt: skip
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            print(f"{solver}/{factor} {mesh} failed: {res.stderr.strip().splitlines()[-1:]}")
+            continue
+        d = json.loads(res.stdout.strip().splitlines()[-1])
+        out.append(d)
+        s1, s2 = d["steps"]
+        print(f"{d['solver']:26s} {mesh:>7s} {d['ndof']:8d} {s1['total_s']:8.1f} "
+              f"{s2['total_s']:8.1f} {s2['assembly_s']:6.2f} {s2['iterations']:4d} "
+              f"{d['peak_GiB']:8.2f}", flush=True)  # fmt: skip
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -82,3 +82,41 @@ def test_checkpoint_roundtrip(tmp_path):
     assert (tmp_path / "r.json").read_text().replace(" ", "").replace("\n", "") == (
         '{"a":[1.0,null]}'
     )
+
+
+@pytest.mark.parametrize("bc", ["slip", "noslip"])
+def test_block_operator_is_the_compound_matrix(bc):
+    """The iterative solver applies ``[[A, B^T], [B, 0]]`` from the blocks; on a curved,
+    deformed mesh with an anisotropic viscosity it must equal the assembled compound matrix to
+    round-off (a quadrature-order mismatch showed up as 6e-5)."""
+    from ngsolve import GridFunction
+
+    cm = cylinder_mesh(maxh=15.0, layers=2)
+    S = StokesSolver(cm, bc=bc, eta_ref=1e5, solver="iterative")
+    rng = np.random.default_rng(0)
+    Vm = to_mandel4(2e5 * I4_DEV) + 1e6 * np.diag(rng.random(6))
+    S.set_viscosity(np.broadcast_to(Vm, (cm.mesh.ne, 6, 6)).copy())
+    disp = GridFunction(S.V)
+    disp.vec.FV().NumPy()[:] = 0.05 * rng.standard_normal(S.V.ndof)
+    cm.mesh.SetDeformation(disp)
+    try:
+        S.a.Assemble()
+        S.a_v.Assemble()
+        S.b.Assemble()
+        x = S.up.vec.CreateVector()
+        x.FV().NumPy()[:] = rng.standard_normal(len(x))
+        y_full = (S.a.mat * x).Evaluate().FV().NumPy()
+        y_block = (S._operator() * x).Evaluate().FV().NumPy()
+    finally:
+        cm.mesh.UnsetDeformation()
+    np.testing.assert_allclose(y_block, y_full, rtol=0, atol=1e-12 * np.abs(y_full).max())
+
+
+def test_factor_choice_is_validated():
+    from fiberflow.fem import pardiso
+
+    cm = cylinder_mesh(maxh=15.0, layers=2)
+    with pytest.raises(ValueError, match="factor must be"):
+        StokesSolver(cm, factor="lu")
+    auto = StokesSolver(cm, factor="auto").factor
+    assert auto == ("pardiso" if pardiso.available() else "sparsecholesky")

@@ -78,12 +78,19 @@ def test_nonlubricated_iiso_force_above_tensorial(nonlubricated):
     assert np.all(nonlubricated["iiso"].force[1:] > nonlubricated["tensorial"].force[1:])
 
 
-def test_iterative_solver_matches_direct():
+@pytest.mark.parametrize("factor", ["pardiso", "sparsecholesky"])
+def test_iterative_solver_matches_direct(factor):
+    """MinRes to 1e-12 against UMFPACK: the same discrete solution to ~1e-9 in the force."""
+    from fiberflow.fem import pardiso
+
+    if factor == "pardiso" and not pardiso.available():
+        pytest.skip("MKL PARDISO not installed (mkl)")
     kw = {"bc": "noslip", "maxh": 15.0, "layers": 2, "compression": 0.03, "n_steps": 2,
           "progress": False}  # fmt: skip
     d = simulate(paper_A0(), "tensorial", solver="direct", **kw)
-    i = simulate(paper_A0(), "tensorial", solver="iterative", linear_tol=1e-12, **kw)
-    np.testing.assert_allclose(i.force, d.force, rtol=1e-6)
+    i = simulate(paper_A0(), "tensorial", solver="iterative", factor=factor, linear_tol=1e-12,
+                 **kw)  # fmt: skip
+    np.testing.assert_allclose(i.force, d.force, rtol=1e-9)
     np.testing.assert_allclose(i.semi_axes, d.semi_axes, rtol=1e-8)
 
 

@@ -350,6 +350,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "linear": Field(
             choice("auto", "direct", "iterative"), None, "linear solver (FE default auto)"
         ),
+        "factor": Field(
+            choice("auto", "pardiso", "sparsecholesky"),
+            None,
+            "velocity factorization of the iterative solver (FE default auto: PARDISO with mkl)",
+        ),
         "nonlinear": Field(
             choice("auto", "newton", "anderson", "picard"),
             None,
@@ -636,7 +641,7 @@ def simulate_kwargs(
         "bc": case["process"]["bc"], "compression": case["process"]["compression"],
         "plate_speed": case["process"]["speed"], "maxh": me["maxh"], "layers": me["layers"],
         "mesh_kind": me["kind"], "symmetric": symmetric, "n_steps": so["n_steps"],
-        "ramp": so["ramp"], "solver": so["linear"], "nl_tol": so["nl_tol"],
+        "ramp": so["ramp"], "solver": so["linear"], "factor": so["factor"], "nl_tol": so["nl_tol"],
         "max_nonlinear": so["max_nonlinear"], "picard_steps": so["picard_steps"],
         "nonlinear": so["nonlinear"],
         "vtk_every": case["output"]["vtk_every"], "out": Path(out), "resume": resume,

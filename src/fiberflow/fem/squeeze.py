@@ -77,6 +77,8 @@ Array = NDArray[np.float64]
 DEFAULT_ETA = 1.0e5
 PA_MM2_TO_N = 1e-6
 _INTEGRATORS = ("ab2", "euler")
+#: Elements per chunk of the viscosity evaluation (bounds its temporary memory).
+VISCOSITY_CHUNK = 16384
 
 
 # ------------------------------------------------------------------------------------- errors
@@ -234,13 +236,14 @@ class SqueezeFE:
     def __init__(self, cm: CylinderMesh, vm, *, bc: str, closure: str, orientation: Callable,
                  solver: str, graddiv: float, friction: float, nl_tol: float,
                  max_nonlinear: int, picard_steps: int, min_jacobian: float,
-                 eta_ref: float, linear_tol: float, nonlinear: str = "auto") -> None:  # fmt: skip
+                 eta_ref: float, linear_tol: float, nonlinear: str = "auto",
+                 factor: str = "auto") -> None:  # fmt: skip
         from ngsolve import L2, GridFunction
 
         self.cm, self.mesh, self.vm, self.bc = cm, cm.mesh, vm, bc
         self.closure, self.orient = closure, orientation
         self.S = StokesSolver(cm, bc=bc, eta_ref=eta_ref, graddiv=graddiv, friction=friction,
-                              solver=solver, tol=linear_tol)  # fmt: skip
+                              solver=solver, tol=linear_tol, factor=factor)  # fmt: skip
         self.disp = GridFunction(self.S.V)
         self.gL = GridFunction(L2(self.mesh, order=0, dim=9))
         self.gA = GridFunction(L2(self.mesh, order=0, dim=9))
@@ -293,7 +296,19 @@ class SqueezeFE:
         return self.gL.vec.FV().NumPy().reshape(self.ne, 3, 3).copy()
 
     def viscosity(self, A: Array, D: Array | None, *, tangent: bool = False) -> Array:
-        """Mandel 6x6 secant (or tangent) viscosity per element, Pa s."""
+        """Mandel 6x6 secant (or tangent) viscosity per element, Pa s.
+
+        Evaluated in chunks of :data:`VISCOSITY_CHUNK` elements: the closure's fourth-order
+        temporaries (~3 kB per element) would otherwise add ~0.2 GB on 70k elements, on top of
+        the factorization that sets the memory peak of large runs. Pointwise, so chunking does
+        not change the result."""
+        out = np.empty((len(A), 6, 6))
+        for i in range(0, len(A), VISCOSITY_CHUNK):
+            s = slice(i, i + VISCOSITY_CHUNK)
+            out[s] = self._viscosity(A[s], None if D is None else D[s], tangent)
+        return out
+
+    def _viscosity(self, A: Array, D: Array | None, tangent: bool) -> Array:
         AA = _closure(A, self.closure, validate=False)
         if tangent:
             T = self.vm.tangent(D, AA)
@@ -301,7 +316,7 @@ class SqueezeFE:
         else:
             T = self.vm.viscosity_tensor(AA, D) if self.nonlinear else self.vm.viscosity_tensor(AA)
         # Newtonian returns one tensor for all elements: broadcast it to the batch.
-        return np.broadcast_to(to_mandel4(T), (len(A), 6, 6)).copy()
+        return np.broadcast_to(to_mandel4(T), (len(A), 6, 6))
 
     # ------------------------------------------------------------------------------- solving
     def solve(self, A: Array, w: float, D_guess: Array, step: int) -> tuple[int, Array, float]:
@@ -486,6 +501,7 @@ def simulate(
     orientation_model: str | None = "folgar_tucker",
     orientation_step: Callable | None = None,
     solver: str = "auto",
+    factor: str = "auto",
     graddiv: float = 100.0,
     friction: float = 1e-6,
     nl_tol: float | None = None,
@@ -521,8 +537,9 @@ def simulate(
         fraction of the run (``ramp=0``: constant speed, as the analytical solution).
     orientation_model: a name of :data:`fiberflow.orientation.MODELS`; ``orientation_step`` a
         replacement for :func:`fiberflow.orientation.step` (same signature).
-    solver: ``"direct"``, ``"iterative"`` or ``"auto"``; graddiv, friction, linear_tol: see
-        :class:`fiberflow.fem.stokes.StokesSolver`.
+    solver: ``"direct"``, ``"iterative"`` or ``"auto"``; factor (the iterative solver's
+        velocity factorization: ``"pardiso"``, ``"sparsecholesky"`` or ``"auto"``), graddiv,
+        friction, linear_tol: see :class:`fiberflow.fem.stokes.StokesSolver`.
     nl_tol, max_nonlinear, picard_steps, nonlinear: the nonlinear iteration, to a relative change
         of the element rates ``D`` below ``nl_tol`` (default 1e-6 slip, 1e-4 no-slip, where the
         iteration converges only linearly). ``nonlinear="auto"``/``"newton"``:
@@ -597,7 +614,7 @@ def simulate(
                    graddiv=graddiv, friction=friction, nl_tol=nl_tol,
                    max_nonlinear=max_nonlinear, picard_steps=picard_steps,
                    min_jacobian=min_jacobian, eta_ref=eta_ref, linear_tol=linear_tol,
-                   nonlinear=nonlinear)  # fmt: skip
+                   nonlinear=nonlinear, factor=factor)  # fmt: skip
     delta_end = c_end * h0
     T = _total_time(plate_speed, delta_end, ramp)
     motion = PlateMotion(plate_speed, ramp * T)

@@ -19,9 +19,14 @@ Solvers:
 * ``"direct"``: UMFPACK on the whole saddle-point matrix (also for a non-symmetric Newton tangent).
 * ``"iterative"``: block-diagonal preconditioned MinRes (Silvester & Wathen 1994, SIAM J. Numer.
   Anal. 31:1352) with a sparse-Cholesky velocity block and the pressure mass matrix weighted by
-  ``1 / (2 eta_e + gamma)`` (element-wise effective viscosity), GMRes for a non-symmetric tangent.
+  ``1 / (2 eta_e + gamma)`` (element-wise effective viscosity); it needs a symmetric viscosity
+  (a non-symmetric Newton tangent needs ``"direct"``).
   The Cholesky factor is reused over Picard/Newton iterations and time steps and rebuilt when the
-  iteration count climbs above ``rebuild_iterations`` (DESIGN.md section 8).
+  iteration count climbs above ``rebuild_iterations`` (DESIGN.md section 8). The velocity factor
+  is MKL PARDISO (METIS ordering, :mod:`fiberflow.fem.pardiso`) when the ``mkl`` wheel is
+  installed, NGSolve's ``sparsecholesky`` otherwise (``factor=``). The Krylov operator is applied
+  block-wise from the velocity block (lower triangle only) and the divergence matrix, so the
+  iterative path never assembles the whole saddle-point matrix: less than half the matrix memory.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from . import pardiso
 from .mesh import CylinderMesh
 
 __all__ = ["SolveInfo", "StokesSolver", "SolverError", "mandel_strain"]
@@ -39,6 +45,10 @@ __all__ = ["SolveInfo", "StokesSolver", "SolverError", "mandel_strain"]
 SQ2 = float(np.sqrt(2.0))
 #: Above this many DOFs ``solver="auto"`` picks the iterative solver.
 AUTO_DIRECT_MAX_DOFS = 120_000
+#: NGSolve integrates the compound (velocity x pressure) form one order higher than forms on
+#: one space; the blocks get this bonus so that the block operator of the iterative solver is
+#: the assembled compound matrix (tested), also on curved (deformed) elements.
+BLOCK_BONUS_ORDER = 1
 #: Below this many DOFs the solver runs single-threaded (no TaskManager).
 THREADS_MIN_DOFS = 20_000
 
@@ -89,6 +99,8 @@ class StokesSolver:
     friction: ``kappa = friction * eta_ref / h`` on slip plates (default 1e-6).
     solver: ``"direct"``, ``"iterative"`` or ``"auto"`` (direct below
         :data:`AUTO_DIRECT_MAX_DOFS`).
+    factor: the iterative solver's velocity-block factorization: ``"pardiso"`` (MKL, needs the
+        ``mkl`` wheel), ``"sparsecholesky"`` (NGSolve) or ``"auto"`` (PARDISO when available).
     """
 
     def __init__(
@@ -104,6 +116,7 @@ class StokesSolver:
         maxiter: int = 500,
         rebuild_iterations: int = 40,
         threads: bool = True,
+        factor: str = "auto",
     ) -> None:
         from ngsolve import H1, L2, GridFunction, VectorH1
 
@@ -134,8 +147,10 @@ class StokesSolver:
         self.solver = solver
         self.tol, self.maxiter, self.rebuild_iterations = tol, maxiter, rebuild_iterations
         self.threads = threads
+        self.factor = _factor_kind(factor)
         self._plates = plates
         self._pre = None  # cached (Ainv, Minv) for the iterative solver
+        self.factor_seconds = 0.0  # wall time of the last preconditioner build
         self._forms()
 
     # ----------------------------------------------------------------------------------- forms
@@ -160,17 +175,16 @@ class StokesSolver:
         uu, vv = self.V.TnT()
         pp, qq = self.Q.TnT()
         a_v = (
-            InnerProduct(Vm * mandel_strain(uu), mandel_strain(vv))
-            + self.gamma * div(uu) * div(vv)
-        ).Compile() * dx
+            InnerProduct(Vm * mandel_strain(uu), mandel_strain(vv)) + self.gamma * div(uu) * div(vv)
+        ).Compile() * dx(bonus_intorder=BLOCK_BONUS_ORDER)
         if self.kappa > 0:
-            a_v += self.kappa * InnerProduct(CF((uu[0], uu[1])), CF((vv[0], vv[1]))) * ds(
-                self._plates
+            a_v += (
+                self.kappa * InnerProduct(CF((uu[0], uu[1])), CF((vv[0], vv[1]))) * ds(self._plates)
             )
-        self.a_v = BilinearForm(self.V)
+        self.a_v = BilinearForm(self.V, symmetric=True, symmetric_storage=True)
         self.a_v += a_v
         self.b = BilinearForm(trialspace=self.V, testspace=self.Q)
-        self.b += -div(uu) * qq * dx
+        self.b += -div(uu) * qq * dx(bonus_intorder=BLOCK_BONUS_ORDER)
         tr = sum(Vm[i, i] for i in range(6))  # = 2 eta * 5 for an isotropic 2 eta Idev
         self.m_p = BilinearForm(self.Q, symmetric=True)
         self.m_p += (1.0 / (tr / 5.0 + self.gamma)) * pp * qq * dx
@@ -242,18 +256,22 @@ class StokesSolver:
         """
         t0 = time.perf_counter()
         with self._tasks():
-            if assemble:
+            if assemble and self.solver == "direct":
                 self.a.Assemble()
-            ta = time.perf_counter() - t0 + self._assembly_seconds
-            t1 = time.perf_counter()
-            if self.solver == "direct":
+            elif assemble:  # the iterative path applies K block-wise (see _operator)
+                self.a_v.Assemble()
+                self.b.Assemble()
+        ta = time.perf_counter() - t0 + self._assembly_seconds
+        t1 = time.perf_counter()
+        if self.solver == "direct":
+            with self._tasks():
                 inv = self.a.mat.Inverse(self.X.FreeDofs(), inverse="umfpack")
                 dx_ = (inv * r).Evaluate()
-                info = SolveInfo(1, 0.0, ta, True, "direct", [1])
-            else:
-                dx_, info = self._iterative(r)
-                info.assembly_seconds += ta
-            info.seconds = time.perf_counter() - t1
+            info = SolveInfo(1, 0.0, ta, True, "direct", [1])
+        else:
+            dx_, info = self._iterative(r)
+            info.assembly_seconds += ta
+        info.seconds = time.perf_counter() - t1
         d = dx_.FV().NumPy()
         if not np.all(np.isfinite(d)):
             raise SolverError("the linear solve produced non-finite values")
@@ -267,36 +285,52 @@ class StokesSolver:
 
     # ------------------------------------------------------------------------------- iterative
     def _preconditioner(self):
-        """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space."""
-        self.a_v.Assemble()
-        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="sparsecholesky")
-        self.m_p.Assemble()
-        Minv = self.m_p.mat.Inverse(inverse="sparsecholesky")
+        """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space,
+        from the velocity block as last assembled."""
+        self.invalidate_preconditioner()  # free the old factor before building the new one
+        t0 = time.perf_counter()
+        if self.factor == "pardiso":  # outside the TaskManager: MKL runs its own threads
+            Ainv = pardiso.ngsolve_inverse(self.a_v.mat, ~self._dirichlet_mask())
+        else:
+            with self._tasks():
+                Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="sparsecholesky")
+        with self._tasks():
+            self.m_p.Assemble()
+            Minv = self.m_p.mat.Inverse(inverse="sparsecholesky")
+        self.factor_seconds = time.perf_counter() - t0
         E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
+        self._Ainv = Ainv
         return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
 
-    def _iterative(self, r):
-        from ngsolve.krylovspace import GMResSolver, MinResSolver
+    def _operator(self):
+        """The saddle-point matrix ``[[A, B^T], [B, 0]]`` as an operator on the compound space."""
+        E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
+        A, B = self.a_v.mat, self.b.mat
+        return E0 @ A @ E0.T + E1 @ B @ E0.T + E0 @ B.T @ E1.T
 
-        symmetric = self.symmetric_viscosity
+    def _iterative(self, r):
+        from ngsolve.krylovspace import MinResSolver
+
+        if not self.symmetric_viscosity:
+            raise SolverError(
+                "the iterative solver (MinRes, symmetric velocity block) needs a symmetric "
+                "viscosity; a non-symmetric (Newton) tangent needs solver='direct'"
+            )
         refactored = False
         if self._pre is None:
             self._pre, refactored = self._preconditioner(), True
+        K = self._operator()
         history: list[int] = []
         while True:
-            if symmetric:
-                ksp = MinResSolver(self.a.mat, self._pre, tol=self.tol, maxiter=self.maxiter)
-            else:
-                ksp = GMResSolver(
-                    self.a.mat, self._pre, tol=self.tol, maxiter=self.maxiter, restart=100
-                )
-            dx_ = ksp.Solve(r)
+            ksp = MinResSolver(K, self._pre, tol=self.tol, maxiter=self.maxiter)
+            with self._tasks():
+                dx_ = ksp.Solve(r)
             its = int(ksp.iterations)
             history.append(its)
             ok = its < self.maxiter and bool(np.all(np.isfinite(dx_.FV().NumPy())))
             if ok:
                 if its > self.rebuild_iterations:
-                    self._pre = None  # stale factor: refactor before the next solve
+                    self.invalidate_preconditioner()  # stale factor: refactor before the next solve
                 return dx_, SolveInfo(sum(history), 0.0, 0.0, refactored, "iterative", history)
             if refactored:
                 raise SolverError(f"iterative solver did not converge in {self.maxiter} iterations")
@@ -304,4 +338,17 @@ class StokesSolver:
 
     def invalidate_preconditioner(self) -> None:
         """Drop the cached factorization (e.g. after a large change of the viscosity)."""
-        self._pre = None
+        if hasattr(getattr(self, "_Ainv", None), "release"):
+            self._Ainv.release()  # PARDISO memory is not Python's: free it now
+        self._pre = self._Ainv = None
+
+
+def _factor_kind(factor: str) -> str:
+    """Resolve ``factor=`` (``"auto"``: PARDISO when MKL is installed)."""
+    if factor not in ("auto", "pardiso", "sparsecholesky"):
+        raise ValueError(f"factor must be 'auto', 'pardiso' or 'sparsecholesky', got {factor!r}")
+    if factor == "auto":
+        return "pardiso" if pardiso.available() else "sparsecholesky"
+    if factor == "pardiso" and not pardiso.available():
+        raise ValueError("factor='pardiso' needs MKL: pip install mkl (or fiberflow[fast])")
+    return factor
