@@ -308,9 +308,18 @@ def _interrupted(out: Path, hint: str) -> int:
     return EXIT_INTERRUPTED
 
 
+def _mpi_root() -> bool:
+    """True unless this is a rank other than 0 of an MPI run (those stay silent, write nothing)."""
+    from fiberflow.fem.parallel import is_root, world
+
+    return is_root(world())
+
+
 def cmd_squeeze(args: argparse.Namespace) -> int:
-    """Run the finite-element squeeze flow described by a TOML case file."""
+    """Run the finite-element squeeze flow described by a TOML case file (also under
+    ``mpirun -np N``, N >= 3: see the README's "Parallel runs and MPI")."""
     from fiberflow.case import to_jsonable
+    from fiberflow.fem.parallel import MPIError
     from fiberflow.studies.base import write_json
 
     try:
@@ -322,24 +331,32 @@ def cmd_squeeze(args: argparse.Namespace) -> int:
             return EXIT_OK
         simulate, SimulationError = _fem_simulate()
         _check_supported(simulate, kw)
+        root = _mpi_root()
     except _Stop as stop:
         return stop.code
-    write_json(out / "case.json", to_jsonable(case))
+    except MPIError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    if root:
+        write_json(out / "case.json", to_jsonable(case))
     hint = f"fiberflow squeeze {args.case}" + (f" --out {args.out}" if args.out else "")
     try:
         res = simulate(kw.pop("A0"), kw.pop("model"), **kw)
     except KeyboardInterrupt:
         return _interrupted(out, hint)
     except SimulationError as exc:
-        _err(
-            f"the simulation stopped: {exc}. Change the case (finer steps, smaller compression) "
-            f"and rerun, or continue from the checkpoint with: {hint} --resume"
-        )
+        if root:  # every rank raises the same error
+            _err(
+                f"the simulation stopped: {exc}. Change the case (finer steps, smaller "
+                f"compression) and rerun, or continue from the checkpoint with: {hint} --resume"
+            )
         return EXIT_FAILED
-    except ValueError as exc:
-        _err(f"{args.case}: {exc}")
+    except (ValueError, MPIError) as exc:
+        if root:
+            _err(f"{args.case}: {exc}")
         return EXIT_USAGE
-    _print_squeeze(con, res, out)
+    if root:
+        _print_squeeze(con, res, out)
     return EXIT_OK
 
 

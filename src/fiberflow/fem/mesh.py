@@ -21,7 +21,8 @@ preserves under the symmetric flow. Otherwise the full height is meshed with ``"
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +37,10 @@ class CylinderMesh:
     ``rings`` maps a label (``"mid"``, ``"top"``, ``"bottom"``) to the vertex numbers (0-based) of
     the lateral surface at that height, ordered by angle in the reference configuration (only for
     the layered kind; for ``"occ"`` they are found by height with a tolerance).
+
+    Distributed (MPI) meshes: ``comm`` is the mpi4py communicator, ``mesh`` this rank's piece and
+    ``rings`` is empty (serial vertex numbers mean nothing on a piece); the driver finds the rim
+    vertices from ``ring_heights`` (label -> height of the ring, mm) and ``r0`` instead.
     """
 
     mesh: object
@@ -46,6 +51,8 @@ class CylinderMesh:
     layers: int
     kind: str
     rings: dict[str, NDArray[np.int64]]
+    ring_heights: dict[str, float] = field(default_factory=dict)
+    comm: Any | None = None
 
     @property
     def height(self) -> float:
@@ -192,6 +199,7 @@ def cylinder_mesh(
     layers: int | None = None,
     symmetric: bool = True,
     kind: str = "layered",
+    comm: Any | None = None,
 ) -> CylinderMesh:
     """Mesh the sample cylinder (height ``h0``, radius ``r0``, mm).
 
@@ -199,6 +207,9 @@ def cylinder_mesh(
     meshed height (default: ``max(3, ceil(height / (maxh / 2)))`` for the full height, half of it
     with ``symmetric``, at least 2), so that no-slip shear layers see at least three elements
     through the full thickness (DESIGN.md section 5).
+
+    ``comm``: an mpi4py communicator with more than one rank: rank 0 builds the mesh and
+    distributes it (:func:`fiberflow.fem.parallel.distribute_mesh`); every rank gets its piece.
     """
     if not (h0 > 0 and r0 > 0 and maxh > 0):
         raise ValueError(f"h0, r0 and maxh must be positive, got {h0!r}, {r0!r}, {maxh!r}")
@@ -211,6 +222,11 @@ def cylinder_mesh(
         layers = max(2, math.ceil(full / 2)) if symmetric else full
     if layers < 1:
         raise ValueError(f"layers must be >= 1, got {layers!r}")
+    if kind not in ("layered", "occ"):
+        raise ValueError(f"kind must be 'layered' or 'occ', got {kind!r}")
+    heights = _ring_heights(h, layers, bottom, kind)
+    if comm is not None:
+        return _distributed(h0, r0, symmetric, maxh, layers, kind, heights, comm)
     if kind == "layered":
         ngmesh, rings = _layered(h, r0, maxh, layers, bottom)
         mesh = Mesh(ngmesh)
@@ -219,6 +235,32 @@ def cylinder_mesh(
         mesh = Mesh(ngmesh)
         rings = _occ_rings(mesh, h, r0, bottom)
         layers = 0
-    else:
-        raise ValueError(f"kind must be 'layered' or 'occ', got {kind!r}")
-    return CylinderMesh(mesh, h0, r0, symmetric, maxh, layers, kind, rings)
+    return CylinderMesh(mesh, h0, r0, symmetric, maxh, layers, kind, rings, heights)
+
+
+def _ring_heights(h: float, layers: int, bottom: str, kind: str) -> dict[str, float]:
+    """Heights of the rings of :func:`_layered` / :func:`_occ_rings` (same labels)."""
+    heights = {bottom: 0.0, "top": h}
+    if kind == "layered" and bottom == "bottom" and layers % 2 == 0:
+        heights["mid"] = (layers // 2) * (h / layers)
+    return heights
+
+
+def _distributed(h0: float, r0: float, symmetric: bool, maxh: float, layers: int, kind: str,
+                 heights: dict[str, float], comm: Any) -> CylinderMesh:  # fmt: skip
+    """This rank's piece of the mesh, built on rank 0 and distributed."""
+    from ngsolve import Mesh
+
+    from .parallel import distribute_mesh
+
+    h = h0 / 2.0 if symmetric else h0
+    bottom = "mid" if symmetric else "bottom"
+
+    def build():
+        if kind == "layered":
+            return _layered(h, r0, maxh, layers, bottom)[0], None
+        return _occ(h, r0, maxh, bottom)[0], None
+
+    ngmesh, _ = distribute_mesh(build, comm)
+    return CylinderMesh(Mesh(ngmesh), h0, r0, symmetric, maxh, layers if kind == "layered" else 0,
+                        kind, {}, heights, comm)  # fmt: skip

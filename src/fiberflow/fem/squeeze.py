@@ -59,6 +59,7 @@ from ..orientation import paper_A0
 from ..tensors import check_orientation, to_mandel4
 from ..viscosity import IISO, ShearThinning, eta_iiso, get_model
 from . import output as _out
+from . import parallel as _par
 from .mesh import CylinderMesh, cylinder_mesh
 from .stokes import SolverError, StokesSolver
 
@@ -211,8 +212,8 @@ class _Anderson:
     """Anderson acceleration of the Picard map ``D -> G(D)`` (Anderson 1965, J. ACM 12:547;
     Walker & Ni 2011, SIAM J. Numer. Anal. 49:1715), depth ``m`` (``m = 0``: plain Picard)."""
 
-    def __init__(self, m: int) -> None:
-        self.m, self.X, self.F = m, [], []
+    def __init__(self, m: int, comm: Any | None = None) -> None:
+        self.m, self.X, self.F, self.comm = m, [], [], comm
 
     def update(self, x: Array, g: Array) -> Array:
         f = (g - x).ravel()
@@ -223,6 +224,8 @@ class _Anderson:
         self.X, self.F = self.X[-(self.m + 1) :], self.F[-(self.m + 1) :]
         dF = np.diff(np.array(self.F), axis=0).T
         dG = np.diff(np.array(self.X), axis=0).T
+        if self.comm is not None:  # the least-squares problem over all elements of all ranks
+            dF, f = _par.gather_rows(dF, self.comm), _par.gather_rows(f, self.comm)
         gamma, *_ = np.linalg.lstsq(dF, f, rcond=None)
         return (g.ravel() - dG @ gamma).reshape(g.shape)
 
@@ -238,6 +241,7 @@ class SqueezeFE:
         from ngsolve import L2, GridFunction
 
         self.cm, self.mesh, self.vm, self.bc = cm, cm.mesh, vm, bc
+        self.comm = cm.comm  # mpi4py communicator of a distributed mesh, else None
         self.closure, self.orient = closure, orientation
         self.S = StokesSolver(cm, bc=bc, eta_ref=eta_ref, graddiv=graddiv, friction=friction,
                               solver=solver, tol=linear_tol)  # fmt: skip
@@ -245,7 +249,8 @@ class SqueezeFE:
         self.gL = GridFunction(L2(self.mesh, order=0, dim=9))
         self.gA = GridFunction(L2(self.mesh, order=0, dim=9))
         self.geta = GridFunction(L2(self.mesh, order=0))
-        self.ne, self.nv = self.mesh.ne, self.mesh.nv
+        self.ne, self.nv = self.mesh.ne, self.mesh.nv  # rank-local under MPI
+        self.ne_global = int(_par.total(self.ne, self.comm))
         self.warm = False
         self.nonlinear = isinstance(vm, IISO) or isinstance(vm.eta, ShearThinning)
         self.nl_tol, self.max_nonlinear, self.picard_steps = nl_tol, max_nonlinear, picard_steps
@@ -253,7 +258,7 @@ class SqueezeFE:
         self.newton = nonlinear in ("auto", "newton") and self.S.solver == "direct"
         self.anderson_depth = 0 if nonlinear == "picard" else 5
         self.min_jacobian = min_jacobian
-        self.xyz0 = np.array([v.point for v in self.mesh.vertices])
+        self.xyz0 = np.array([v.point for v in self.mesh.vertices]).reshape(-1, 3)
         self.eta_ref = eta_ref
         self._curve_side()
         self.mesh.SetDeformation(self.disp)
@@ -326,7 +331,7 @@ class SqueezeFE:
         u = self.S.up.components[0].vec
         hist: list[float] = []
         newton_ok = self.newton
-        aa = _Anderson(self.anderson_depth)
+        aa = _Anderson(self.anderson_depth, self.comm)
         for k in range(self.max_nonlinear):
             r = self.S.residual()  # secant viscosity at the current D
             newton = newton_ok and (
@@ -338,7 +343,7 @@ class SqueezeFE:
             self.S.correct(r)
             L = self.element_L()
             G = 0.5 * (L + np.swapaxes(L, 1, 2))
-            change = float(np.linalg.norm(G - D) / max(np.linalg.norm(G), 1e-300))
+            change = self._relative_change(G, D)
             if newton and k > 0 and change > hist[-1]:
                 # Newton made it worse (IISO is not strongly elliptic, DESIGN.md section 5): undo,
                 # continue with accelerated Picard for this step
@@ -365,6 +370,13 @@ class SqueezeFE:
             f"tol {self.nl_tol})",
         )
 
+    def _relative_change(self, G: Array, D: Array) -> float:
+        """``|G - D| / |G|`` (Frobenius norms over all elements, all ranks under MPI)."""
+        if self.comm is None:
+            return float(np.linalg.norm(G - D) / max(np.linalg.norm(G), 1e-300))
+        sq = _par.total([np.sum((G - D) ** 2), np.sum(G**2)], self.comm)
+        return float(np.sqrt(sq[0]) / max(np.sqrt(sq[1]), 1e-300))
+
     def top_force(self) -> float:
         """Compression force on the top plate (N), from the discrete reaction (virtual work)."""
         from ngsolve import CF, GridFunction, InnerProduct, Integrate, div
@@ -390,6 +402,25 @@ class SqueezeFE:
         d = self.disp.vec.FV().NumPy()
         n1 = len(d) // 3
         return self.xyz0[idx] + np.column_stack([d[c * n1 + idx] for c in range(3)])
+
+    def ring_names(self) -> list[str]:
+        """Labels of the lateral rings (``"top"``, ``"mid"``, ``"bottom"``) of this mesh."""
+        return list(self.cm.rings if self.comm is None else self.cm.ring_heights)
+
+    def ring_positions(self, name: str) -> Array:
+        """Current coordinates (k, 3) of the rim vertices of ring ``name``, ordered by their angle
+        in the reference configuration (:attr:`CylinderMesh.rings`).
+
+        Under MPI the rim vertices are found by reference coordinates (``r = r0`` at the ring's
+        height), gathered from all ranks, and the copies of vertices shared by ranks dropped.
+        """
+        if self.comm is None:
+            return self.vertex_positions(self.cm.rings[name])
+        idx = _par.rim_vertices(self.xyz0, self.cm.r0, self.cm.ring_heights[name])
+        rows = _par.gather_rows(np.hstack([self.xyz0[idx], self.vertex_positions(idx)])
+                                .reshape(-1, 6), self.comm)  # fmt: skip
+        rows = rows[_par.unique_points(rows[:, :3], tol=1e-9 * self.cm.r0)]
+        return rows[np.argsort(np.arctan2(rows[:, 1], rows[:, 0])), 3:]
 
     def volume(self) -> float:
         """Volume of the (full) sample, mm^3."""
@@ -421,6 +452,8 @@ class SqueezeFE:
             self.mesh.SetDeformation(self.disp)
         nbad = int(np.count_nonzero(bad > 0))
         ratio = jmean / vol0
+        if self.comm is not None:
+            return self._check_mesh_parallel(step, bad, ratio)
         if nbad or not np.all(np.isfinite(ratio)):
             e = int(np.argmax(bad)) if nbad else int(np.argmin(ratio))
             raise MeshDistortionError(
@@ -430,6 +463,24 @@ class SqueezeFE:
                 "the compression",
             )
         return float(np.min(ratio))
+
+    def _check_mesh_parallel(self, step: int, bad: Array, ratio: Array) -> float:
+        """:meth:`check_mesh` over all ranks: every rank raises the same error, naming the worst
+        element of the first rank that has a bad one (local element number on that rank)."""
+        nbad = int(np.count_nonzero(bad > 0))
+        ntot = int(_par.total(nbad, self.comm))
+        msg = None
+        if nbad or not np.all(np.isfinite(ratio)):
+            e = int(np.argmax(bad)) if nbad else int(np.argmin(ratio))
+            msg = f"element {e}, mean det {ratio[e]:.3g}"
+        where = _par.first_error(msg, self.comm)
+        if where is not None:
+            raise MeshDistortionError(
+                step,
+                f"{ntot} element(s) inverted or distorted: Jacobian determinant below "
+                f"{self.min_jacobian} ({where}); reduce the step or the compression",
+            )
+        return float(_par.minimum(np.min(ratio) if len(ratio) else None, self.comm))
 
     def set_plates(self, delta: float) -> None:
         """Set the displacement's Dirichlet dofs to the exact plate motion (top: ``-delta``)."""
@@ -450,9 +501,16 @@ def _model(model, eta, beta):
     return model
 
 
-def _stats(A: Array, vol: Array) -> tuple[Array, Array, Array]:
-    mean = np.einsum("e,eij->ij", vol, A) / vol.sum()
-    return mean, A.min(axis=0), A.max(axis=0)
+def _stats(A: Array, vol: Array, comm: Any | None = None) -> tuple[Array, Array, Array]:
+    """Volume mean, elementwise min and max of the element orientations (over all ranks)."""
+    if comm is None:
+        mean = np.einsum("e,eij->ij", vol, A) / vol.sum()
+        return mean, A.min(axis=0), A.max(axis=0)
+    s = _par.total(np.append(np.einsum("e,eij->ij", vol, A).ravel(), vol.sum()), comm)
+    some = len(A) > 0
+    amin = _par.minimum(A.min(axis=0) if some else None, comm)
+    amax = _par.maximum(A.max(axis=0) if some else None, comm)
+    return s[:9].reshape(3, 3) / s[9], amin, amax
 
 
 def _fit(xy: Array) -> tuple[Array, float]:
@@ -583,9 +641,17 @@ def simulate(
         np.asarray(vm.eta_at(np.diag([0.5, 0.5, -1.0]) * plate_speed / h0))
     )
     t_setup = time.perf_counter()
+    comm = _par.world()
+    _par.check_size(comm)
     if mesh is None:
-        cm = cylinder_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind)
+        cm = cylinder_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind,
+                           comm=comm)  # fmt: skip
     else:
+        if comm is not None and mesh.comm is None:
+            raise ValueError(
+                "under MPI, mesh= must be a distributed CylinderMesh "
+                "(cylinder_mesh(..., comm=...)); leave it out to let simulate build it"
+            )
         cm = mesh
         if (cm.h0, cm.r0, cm.symmetric) != (h0, r0, symmetric):
             raise ValueError(
@@ -608,16 +674,43 @@ def simulate(
         "xi": xi, "Ci": Ci, "closure": key, "h0": h0, "r0": r0, "bc": bc, "maxh": maxh,
         "layers": cm.layers, "symmetric": symmetric, "mesh_kind": mesh_kind, "n_steps": n_steps,
         "compression": c_end, "plate_speed": plate_speed, "ramp": ramp, "solver": fe.S.solver,
-        "ndof": fe.S.ndof, "ne": cm.mesh.ne, "graddiv": graddiv, "friction": friction,
+        "ndof": fe.S.ndof, "ne": fe.ne_global, "graddiv": graddiv, "friction": friction,
         "orientation_model": orientation_model, "integrator": integrator,
     }  # fmt: skip
+    if comm is not None:
+        meta["mpi_ranks"] = comm.size
     run = _Run(fe, meta, c_grid, t_grid, motion, A0, out, vtk_every, progress, integrator)
     if D_init is not None:
         run.set_D_guess(D_init(fe, run.A) if callable(D_init) else D_init)
-    if resume and out is not None and run.ckpt_path.exists():
+    if resume and out is not None and _resume_found(run.ckpt_path, comm):
         run.load()
     run.info["setup_seconds"] = time.perf_counter() - t_setup
     return run.execute()
+
+
+def checkpoint_name(comm: Any | None) -> str:
+    """``checkpoint.npz``; under MPI one file per rank, ``checkpoint-rank<r>of<n>.npz``."""
+    if comm is None:
+        return "checkpoint.npz"
+    return f"checkpoint-rank{comm.rank}of{comm.size}.npz"
+
+
+def _resume_found(path: Path, comm: Any | None) -> bool:
+    """Whether ``path`` (this rank's checkpoint) exists; under MPI every rank must have its own,
+    and checkpoints of another number of ranks (or of a serial run) are refused."""
+    if comm is None:
+        return path.exists()
+    have = comm.allgather(path.exists())
+    if all(have):
+        return True
+    others = sorted(p.name for p in path.parent.glob("checkpoint*.npz"))
+    if any(have) or others:
+        raise ValueError(
+            f"cannot resume in {path.parent}: the checkpoint files there ({', '.join(others)}) "
+            f"are not one per rank of this {comm.size}-rank run; resume with the number of "
+            "ranks (or serially) as the run that wrote them"
+        )
+    return False
 
 
 class _Run:
@@ -638,9 +731,12 @@ class _Run:
         self.outlines: dict[str, list] = {"mid": [], "top": []}
         self.info: dict[str, Any] = {"meta": meta}
         self.out = Path(out) if out is not None else None
-        self.ckpt_path = (self.out / "checkpoint.npz") if self.out else Path("/nonexistent")
+        self.comm = fe.comm
+        self.root = _par.is_root(self.comm)  # writes results.json and shows the progress bar
+        name = checkpoint_name(self.comm)
+        self.ckpt_path = (self.out / name) if self.out else Path("/nonexistent")
         self.vtk_every = vtk_every or max(1, self.n_steps // 20)
-        self.progress = progress
+        self.progress = progress and self.root
         self.vtk = None
         self.speed_floor = 1e-3 * motion.speed
 
@@ -661,6 +757,8 @@ class _Run:
                   "D_guess": self.D_guess, "step": np.array(self.k)}  # fmt: skip
         if self.u_prev is not None:
             arrays.update(u_prev=self.u_prev, L_prev=self.L_prev, dt_prev=np.array(self.dt_prev))
+        if self.comm is not None:  # this rank's piece: resume checks it is the same one
+            arrays["xyz0"] = self.fe.xyz0
         for key, vals in self.hist.items():
             arrays["h_" + key] = np.array(vals, dtype=float)
         for key, ols in self.outlines.items():
@@ -675,6 +773,8 @@ class _Run:
         diff = [k for k in mine if k in meta and meta[k] != mine[k] and k != "solver"]
         if diff:
             raise ValueError(f"checkpoint {self.ckpt_path} is for other parameters: {diff}")
+        if self.comm is not None:
+            self._check_piece(arrays)
         self.fe.disp.vec.FV().NumPy()[:] = arrays["disp"]
         self.A = arrays["A"].copy()
         self.D_guess = arrays["D_guess"].copy()
@@ -689,6 +789,22 @@ class _Run:
             self.outlines[key] = [arrays[f"o_{key}_{i}"] for i in range(n)]
         self.info["resumed_at_step"] = self.k
 
+    def _check_piece(self, arrays: dict[str, Array]) -> None:
+        """Refuse (on every rank) a per-rank checkpoint of another mesh partition."""
+        xyz = arrays.get("xyz0")
+        same = (
+            xyz is not None
+            and xyz.shape == self.fe.xyz0.shape
+            and np.array_equal(xyz, self.fe.xyz0)
+        )
+        msg = None if same else f"{self.ckpt_path} holds another piece of the mesh"
+        msg = _par.first_error(msg, self.comm)
+        if msg is not None:
+            raise ValueError(
+                f"cannot resume: {msg}; resume with the same number of MPI ranks "
+                "and the same fiberflow/netgen versions, or start afresh"
+            )
+
     def result(self) -> FEResult:
         h = {k: np.array(v, dtype=float) for k, v in self.hist.items()}
         h["iterations"] = h["iterations"].astype(int)
@@ -696,7 +812,7 @@ class _Run:
                         outline_top=list(self.outlines["top"]), info=self.info)  # fmt: skip
 
     def write_results(self) -> None:
-        if self.out is None:
+        if self.out is None or not self.root:  # every rank holds the same histories
             return
         r = self.result()
         d = {k: getattr(r, k) for k in _HISTORY_KEYS}
@@ -722,12 +838,12 @@ class _Run:
         F_s = fe.top_force()
         F = F_s * (w / w_s)  # exact for stresses homogeneous of degree one in D
         vol = fe.element_volumes()
-        mean, amin, amax = _stats(self.A, vol)
+        mean, amin, amax = _stats(self.A, vol, fe.comm)
         if not (np.isfinite(F) and np.all(np.isfinite(mean))):
             raise NonFiniteError(k, f"non-finite force ({F}) or orientation")
-        rings = fe.cm.rings
-        mid = fe.vertex_positions(rings["mid"] if "mid" in rings else rings["bottom"])[:, :2]
-        top = fe.vertex_positions(fe.cm.rings["top"])[:, :2]
+        rings = fe.ring_names()
+        mid = fe.ring_positions("mid" if "mid" in rings else "bottom")[:, :2]
+        top = fe.ring_positions("top")[:, :2]
         mid, top = _out.order_by_angle(mid), _out.order_by_angle(top)
         ab, ang = _fit(mid)
         abt, angt = _fit(top)
@@ -740,7 +856,8 @@ class _Run:
         fe.geta.vec.FV().NumPy()[:] = eta_iiso(D, AA, fe.vm.eta, beta)
         vals = dict(compression=self.c[k], height=h, time=self.t[k], semi_axes=ab, angle=ang,
                     A=mean, force=F, plate_speed=w, semi_axes_top=abt, angle_top=angt,
-                    volume=vol.sum() * (2.0 if fe.cm.symmetric else 1.0), A_min=amin,
+                    volume=_par.total(vol.sum(), fe.comm) * (2.0 if fe.cm.symmetric else 1.0),
+                    A_min=amin,
                     A_max=amax, iterations=its, wall_time=0.0,
                     sigma33_normalized=s33n)  # fmt: skip
         for key, v in vals.items():
@@ -802,7 +919,8 @@ class _Run:
         d[:] = d0 + dd * u_eff
         fe.set_plates(self.c[k + 1] * h0)
         self.A = fe.orient(A0, L_eff, dd)
-        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(self.A))):
+        finite = np.all(np.isfinite(d)) and np.all(np.isfinite(self.A))
+        if not _par.all_ranks(finite, fe.comm):
             raise NonFiniteError(k + 1, "non-finite displacement or orientation after the update")
         fe.check_mesh(k + 1)
         self.u_prev, self.L_prev, self.dt_prev = u, L, dd

@@ -126,7 +126,8 @@ class StokesSolver:
         self.W = L2(self.mesh, order=0, dim=36)
         self.visc = GridFunction(self.W)  # Mandel 6x6 per element, row-major
         self.up = GridFunction(self.X)
-        self.ndof = self.X.ndof
+        self.parallel = self.mesh.comm.size > 1  # a distributed mesh (MPI): see _parallel_*
+        self.ndof = self.X.ndofglobal  # = X.ndof in serial runs
         if solver == "auto":
             solver = "direct" if self.ndof <= AUTO_DIRECT_MAX_DOFS else "iterative"
         if solver not in ("direct", "iterative"):
@@ -184,6 +185,8 @@ class StokesSolver:
 
     @property
     def symmetric_viscosity(self) -> bool:
+        if self.parallel:
+            return self._parallel_symmetric_viscosity()
         Vm = self.visc.vec.FV().NumPy().reshape(-1, 6, 6)
         tol = 1e-12 * np.abs(Vm).max()
         return bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
@@ -217,7 +220,7 @@ class StokesSolver:
 
         from ngsolve import TaskManager
 
-        if self.threads and self.ndof >= THREADS_MIN_DOFS:
+        if self.threads and not self.parallel and self.ndof >= THREADS_MIN_DOFS:
             return TaskManager()
         return contextlib.nullcontext()
 
@@ -247,15 +250,14 @@ class StokesSolver:
             ta = time.perf_counter() - t0 + self._assembly_seconds
             t1 = time.perf_counter()
             if self.solver == "direct":
-                inv = self.a.mat.Inverse(self.X.FreeDofs(), inverse="umfpack")
+                inv = self.a.mat.Inverse(self.X.FreeDofs(), inverse=self._direct_inverse())
                 dx_ = (inv * r).Evaluate()
                 info = SolveInfo(1, 0.0, ta, True, "direct", [1])
             else:
                 dx_, info = self._iterative(r)
                 info.assembly_seconds += ta
             info.seconds = time.perf_counter() - t1
-        d = dx_.FV().NumPy()
-        if not np.all(np.isfinite(d)):
+        if not self._finite(dx_):
             raise SolverError("the linear solve produced non-finite values")
         self.up.vec.data -= dx_
         return info
@@ -269,9 +271,10 @@ class StokesSolver:
     def _preconditioner(self):
         """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space."""
         self.a_v.Assemble()
-        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="sparsecholesky")
+        factor = "masterinverse" if self.parallel else "sparsecholesky"  # see _direct_inverse
+        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse=factor)
         self.m_p.Assemble()
-        Minv = self.m_p.mat.Inverse(inverse="sparsecholesky")
+        Minv = self.m_p.mat.Inverse(inverse=factor)
         E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
         return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
 
@@ -293,7 +296,7 @@ class StokesSolver:
             dx_ = ksp.Solve(r)
             its = int(ksp.iterations)
             history.append(its)
-            ok = its < self.maxiter and bool(np.all(np.isfinite(dx_.FV().NumPy())))
+            ok = its < self.maxiter and self._finite(dx_)
             if ok:
                 if its > self.rebuild_iterations:
                     self._pre = None  # stale factor: refactor before the next solve
@@ -305,3 +308,23 @@ class StokesSolver:
     def invalidate_preconditioner(self) -> None:
         """Drop the cached factorization (e.g. after a large change of the viscosity)."""
         self._pre = None
+
+    # -------------------------------------------------------------------- MPI (distributed mesh)
+    def _direct_inverse(self) -> str:
+        """UMFPACK in serial runs; under MPI ``"masterinverse"``: NGSolve gathers the matrix to
+        rank 0 and factors it there with its sparse direct solver, so the distributed run solves
+        the same system as the serial one (also for a non-symmetric Newton tangent)."""
+        return "masterinverse" if self.parallel else "umfpack"
+
+    def _finite(self, vec) -> bool:
+        """No NaN/Inf in ``vec`` on any rank (a collective call under MPI)."""
+        ok = bool(np.all(np.isfinite(vec.FV().NumPy())))
+        return bool(self.mesh.comm.Min(float(ok)) > 0.5) if self.parallel else ok
+
+    def _parallel_symmetric_viscosity(self) -> bool:
+        """:attr:`symmetric_viscosity` over all ranks (rank 0 of a distributed mesh is empty)."""
+        Vm = self.visc.vec.FV().NumPy().reshape(-1, 6, 6)
+        comm = self.mesh.comm
+        tol = 1e-12 * comm.Max(float(np.abs(Vm).max()) if len(Vm) else 0.0)
+        ok = bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
+        return bool(comm.Min(float(ok)) > 0.5)

@@ -1,0 +1,237 @@
+"""MPI helpers of the FE squeeze driver: communicator detection, reductions, gathers, the mesh.
+
+Runs launched as ``mpirun -np N python ...`` (N >= 3) distribute the mesh with netgen's
+``Mesh.Distribute``: rank 0 builds the whole mesh and keeps **no elements**; ranks 1..N-1 hold the
+pieces. NGSolve then works on rank-local dofs (shared dofs kept consistent, "cumulated"), and
+everything the driver computes from rank-local numpy arrays (element counts, volumes, orientation
+statistics, the lateral outline, error checks) goes through the helpers below.
+
+Detection: :func:`world` first reads the launcher's environment (``PMI_SIZE`` for MPICH/Hydra and
+Intel MPI, ``OMPI_COMM_WORLD_SIZE`` for Open MPI, ``MV2_COMM_WORLD_SIZE`` for MVAPICH) and imports
+``mpi4py`` only when it says more than one rank, so a serial run never loads MPI.
+
+All reductions use ``allgather`` and combine the per-rank values in rank order, so every rank gets
+bit-identical results (the driver's control flow, e.g. a convergence test, must not diverge
+between ranks). The values are small (scalars, 3x3 tensors, outline points).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "MIN_RANKS",
+    "MPIError",
+    "all_ranks",
+    "check_size",
+    "distribute_mesh",
+    "first_error",
+    "gather_rows",
+    "is_root",
+    "launcher_size",
+    "maximum",
+    "minimum",
+    "rank",
+    "rim_vertices",
+    "total",
+    "unique_points",
+    "world",
+]
+
+Array = NDArray[np.float64]
+#: Environment variables in which MPI launchers give the number of ranks.
+SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MV2_COMM_WORLD_SIZE")
+#: Fewest ranks of a distributed run: netgen leaves rank 0 without elements.
+MIN_RANKS = 3
+
+
+class MPIError(RuntimeError):
+    """The MPI setup cannot run the FE driver (mpi4py missing, too few ranks)."""
+
+
+def launcher_size(environ: Mapping[str, str] | None = None) -> int:
+    """Number of ranks an MPI launcher announced in ``environ`` (default ``os.environ``), else 1."""
+    env = os.environ if environ is None else environ
+    for name in SIZE_VARIABLES:
+        value = env.get(name, "").strip()
+        if value:
+            try:
+                return int(value)
+            except ValueError:
+                raise MPIError(f"{name}={value!r} is not a number of ranks") from None
+    return 1
+
+
+@functools.cache
+def world() -> Any | None:
+    """``mpi4py.MPI.COMM_WORLD`` when the process runs under an MPI launcher with more than one
+    rank, else ``None`` (and mpi4py is not imported)."""
+    n = launcher_size()
+    if n <= 1:
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError as exc:
+        raise MPIError(
+            f"launched by an MPI launcher with {n} ranks, but mpi4py is not importable ({exc}); "
+            "install the MPI extra: pip install -e '.[mpi]'"
+        ) from None
+    comm = MPI.COMM_WORLD
+    if comm.size <= 1:
+        return None
+    _abort_on_uncaught(comm)
+    return comm
+
+
+def _abort_on_uncaught(comm: Any) -> None:
+    """Make an uncaught exception on one rank end the whole run (``MPI_Abort``) instead of leaving
+    the other ranks waiting in a collective call forever (what ``python -m mpi4py`` does)."""
+    import sys
+
+    previous = sys.excepthook
+
+    def hook(kind, value, tb):
+        previous(kind, value, tb)
+        sys.stderr.flush()
+        comm.Abort(1)
+
+    sys.excepthook = hook
+
+
+def rank(comm: Any | None) -> int:
+    """This process's rank (0 without MPI)."""
+    return 0 if comm is None else int(comm.rank)
+
+
+def is_root(comm: Any | None) -> bool:
+    """True on rank 0 and in serial runs: the process that writes files and prints."""
+    return rank(comm) == 0
+
+
+def check_size(comm: Any | None) -> None:
+    """Refuse distributed runs with fewer than :data:`MIN_RANKS` ranks.
+
+    netgen's ``Mesh.Distribute`` keeps no elements on rank 0, so ``-np 2`` puts the whole mesh on
+    rank 1: a serial solve with communication on top, never what one wants.
+    """
+    if comm is not None and comm.size < MIN_RANKS:
+        raise MPIError(
+            f"the FE driver under MPI needs at least {MIN_RANKS} ranks (rank 0 holds no "
+            f"elements, so -np {comm.size} computes on one rank); use mpirun -np {MIN_RANKS} or "
+            "more, or run serially without mpirun"
+        )
+
+
+# ------------------------------------------------------------------------------- reductions
+def total(x: ArrayLike, comm: Any | None) -> Any:
+    """Sum of ``x`` over the ranks (elementwise for arrays), the same on every rank."""
+    if comm is None:
+        return x
+    parts = comm.allgather(np.asarray(x, dtype=float))
+    return functools.reduce(np.add, parts)
+
+
+def _extreme(x: ArrayLike | None, comm: Any | None, fn: Callable) -> Any:
+    if comm is None:
+        return x
+    parts = [p for p in comm.allgather(None if x is None else np.asarray(x, dtype=float))
+             if p is not None]  # fmt: skip
+    if not parts:
+        raise ValueError("no rank contributed a value")
+    return functools.reduce(fn, parts)
+
+
+def minimum(x: ArrayLike | None, comm: Any | None) -> Any:
+    """Elementwise minimum over the ranks; ranks without data (no elements) pass ``None``."""
+    return _extreme(x, comm, np.minimum)
+
+
+def maximum(x: ArrayLike | None, comm: Any | None) -> Any:
+    """Elementwise maximum over the ranks; ranks without data (no elements) pass ``None``."""
+    return _extreme(x, comm, np.maximum)
+
+
+def all_ranks(flag: bool, comm: Any | None) -> bool:
+    """True when ``flag`` holds on every rank."""
+    if comm is None:
+        return bool(flag)
+    return all(comm.allgather(bool(flag)))
+
+
+def first_error(message: str | None, comm: Any | None) -> str | None:
+    """The message of the lowest rank that reports one (``None``: no rank failed).
+
+    Every rank calls it, so a failure on one rank stops all of them with the same text.
+    """
+    if comm is None:
+        return message
+    for r, m in enumerate(comm.allgather(message)):
+        if m is not None:
+            return f"{m} (rank {r})"
+    return None
+
+
+def gather_rows(a: ArrayLike, comm: Any | None) -> Array:
+    """The rank-local row blocks ``a`` stacked in rank order, on every rank."""
+    a = np.asarray(a, dtype=float)
+    if comm is None:
+        return a
+    return np.concatenate(comm.allgather(a), axis=0)
+
+
+# ---------------------------------------------------------------------------------- geometry
+def rim_vertices(xyz: Array, r0: float, z: float, *, tol: float = 1e-9) -> NDArray[np.int64]:
+    """Indices of the points ``xyz`` (n, 3) on the circle ``r = r0`` at height ``z``
+    (relative tolerance ``tol`` of ``r0``)."""
+    xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    r = np.hypot(xyz[:, 0], xyz[:, 1])
+    on = (np.abs(r - r0) <= tol * r0) & (np.abs(xyz[:, 2] - z) <= tol * r0)
+    return np.nonzero(on)[0].astype(np.int64)
+
+
+def unique_points(keys: Array, *, tol: float) -> NDArray[np.int64]:
+    """Indices of the rows of ``keys`` (n, d) that remain after dropping repeats, ordered by the
+    first occurrence; two rows are repeats when they differ by at most ``tol`` in every column.
+
+    Used for vertices shared by several ranks: their reference coordinates are the same numbers
+    on every rank.
+    """
+    keys = np.asarray(keys, dtype=float)
+    keep: list[int] = []
+    order = np.lexsort(keys.T[::-1])
+    last: Array | None = None
+    for i in order:
+        if last is None or np.any(np.abs(keys[i] - last) > tol):
+            keep.append(int(i))
+            last = keys[i]
+        # a row within tol of the previous kept one is a repeat
+    return np.sort(np.array(keep, dtype=np.int64))
+
+
+# -------------------------------------------------------------------------------------- mesh
+def distribute_mesh(build: Callable[[], tuple[Any, Any]], comm: Any) -> tuple[Any, Any]:
+    """Rank 0 calls ``build() -> (netgen mesh, extra)`` and distributes the mesh; the others
+    receive their piece. Returns the rank's netgen mesh and ``extra`` (broadcast from rank 0).
+
+    A failure of ``build`` on rank 0 is raised on every rank (as :class:`MPIError` off rank 0).
+    """
+    import netgen.meshing as ngm
+
+    if comm.rank == 0:
+        try:
+            ngmesh, extra = build()
+        except Exception as exc:
+            comm.bcast(("error", f"{type(exc).__name__}: {exc}"), root=0)
+            raise
+        comm.bcast(("ok", extra), root=0)
+        return ngmesh.Distribute(comm), extra
+    status, extra = comm.bcast(None, root=0)
+    if status == "error":
+        raise MPIError(f"rank 0 could not build the mesh: {extra}")
+    return ngm.Mesh.Receive(comm), extra
