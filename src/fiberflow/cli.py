@@ -293,9 +293,20 @@ def _check_supported(simulate: Any, kw: dict[str, Any]) -> None:
         raise _Stop(EXIT_UNAVAILABLE)
 
 
-def _interrupted(out: Path, hint: str) -> int:
+def _checkpoint(out: Path) -> tuple[Path, bool]:
+    """``(path, exists)`` of the run's checkpoint: ``checkpoint.npz``, or for an MPI run the
+    per-rank files as the pattern ``checkpoint-rank*.npz``."""
     ckpt = out / "checkpoint.npz"
-    if ckpt.exists():
+    if not ckpt.exists() and any(out.glob("checkpoint-rank*.npz")):
+        return out / "checkpoint-rank*.npz", True
+    return ckpt, ckpt.exists()
+
+
+def _interrupted(out: Path, hint: str) -> int:
+    ckpt, found = _checkpoint(out)
+    if "*" in ckpt.name:
+        hint = f"mpirun -np <the same number of ranks> {hint}"
+    if found:
         _err(
             f"interrupted; the last finished step is checkpointed in {ckpt}. "
             f"Resume with: {hint} --resume"
@@ -384,9 +395,9 @@ def _print_squeeze(con: Any, res: Any, out: Path) -> None:
         )
     )
     con.print(f"volume drift max |V/V0 - 1| = {np.max(np.abs(vol / vol[0] - 1.0)):.3g}")
+    ckpt, _ = _checkpoint(out)
     con.print(
-        f"wrote {out / 'results.json'}, {out / 'vtk'} (ParaView: open squeeze.pvd), "
-        f"{out / 'checkpoint.npz'}"
+        f"wrote {out / 'results.json'}, {out / 'vtk'} (ParaView: open squeeze.pvd), {ckpt}"
     )
 
 

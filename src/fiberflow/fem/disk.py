@@ -97,6 +97,7 @@ from ..tensors import check_orientation, to_mandel4
 from ..viscosity import IISO, ShearThinning, eta_iiso, get_model
 from . import output as _out
 from .disk_mesh import DiskMesh, disk_mesh
+from .parallel import MPIError, world
 from .squeeze import MeshDistortionError, NonFiniteError, NonlinearSolveError, SimulationError
 from .stokes import mandel_strain
 
@@ -742,6 +743,9 @@ def simulate_disk(
     if A0.shape != (3, 3):
         raise ValueError(f"A0 must be one (3, 3) orientation tensor, got shape {A0.shape}")
     dim = _check_inputs(walls, dim, gate_travel, n_steps, coupling)
+    if world() is not None:
+        raise MPIError("the center-gated disk runs serially only; start it without mpirun "
+                       "(MPI is supported by fiberflow.fem.squeeze.simulate)")  # fmt: skip
     if flow_rate is not None:
         gate_speed = None
     vm = _model(model, eta, beta)

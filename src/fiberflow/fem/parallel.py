@@ -173,7 +173,7 @@ def first_error(message: str | None, comm: Any | None) -> str | None:
         return message
     for r, m in enumerate(comm.allgather(message)):
         if m is not None:
-            return f"{m} (rank {r})"
+            return f"rank {r}: {m}"
     return None
 
 

@@ -244,6 +244,8 @@ class StokesSolver:
         tangent for Newton); ``False`` reuses the last assembled matrix.
         """
         t0 = time.perf_counter()
+        if self.parallel:
+            self._cumulate(r)
         with self._tasks():
             if assemble:
                 self.a.Assemble()
@@ -315,6 +317,16 @@ class StokesSolver:
         rank 0 and factors it there with its sparse direct solver, so the distributed run solves
         the same system as the serial one (also for a non-symmetric Newton tangent)."""
         return "masterinverse" if self.parallel else "umfpack"
+
+    @staticmethod
+    def _cumulate(r) -> None:
+        """Make the (distributed, after ``Apply``) right-hand side ``r`` consistent on all ranks.
+
+        Measured (slip IISO, iterative): MinRes started from the distributed vector stagnated at
+        a relative residual of 1e-8 (500 iterations, no convergence to 1e-10) on the second
+        Picard solve; from the cumulated one it converges in the serial run's iteration counts.
+        """
+        r.Cumulate()
 
     def _finite(self, vec) -> bool:
         """No NaN/Inf in ``vec`` on any rank (a collective call under MPI)."""
