@@ -699,6 +699,11 @@ def _resume_found(path: Path, comm: Any | None) -> bool:
     """Whether ``path`` (this rank's checkpoint) exists; under MPI every rank must have its own,
     and checkpoints of another number of ranks (or of a serial run) are refused."""
     if comm is None:
+        if not path.exists() and any(path.parent.glob("checkpoint-rank*.npz")):
+            raise ValueError(
+                f"cannot resume in {path.parent}: it holds the per-rank checkpoints of an MPI "
+                "run; resume it with mpirun and the same number of ranks"
+            )
         return path.exists()
     have = comm.allgather(path.exists())
     if all(have):

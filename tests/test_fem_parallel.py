@@ -1,0 +1,192 @@
+"""MPI runs of the FE squeeze driver (``fiberflow.fem.parallel``).
+
+The helpers are tested serially (``comm=None`` and a stand-in communicator that plays several
+ranks); the driver itself by launching ``mpirun -np 3`` on coarse cases
+(``tests/mpi_squeeze_case.py``) and comparing with the serial run of the same cases.
+
+Tolerance of the comparison: both runs solve the same linear systems, serially with UMFPACK /
+sparse Cholesky, under MPI with NGSolve's ``masterinverse`` (the same matrix gathered to rank 0
+and factored there) or MinRes to the same relative residual ``linear_tol = 1e-10``. The results
+then differ by the rounding of the solves and the reductions (measured: <= 1e-12 relative) plus at
+most the Krylov tolerance, amplified little over a few steps; ``RTOL = 1e-8`` leaves a factor 100
+over the linear tolerance for that.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fiberflow.fem import parallel as par
+
+HERE = Path(__file__).parent
+RUNNER = HERE / "mpi_squeeze_case.py"
+RTOL = 1e-8
+
+
+class FakeComm:
+    """Stand-in for an mpi4py communicator: ``allgather`` returns the values of all "ranks",
+    given in advance, with this rank's own value put at its place."""
+
+    def __init__(self, rank: int, others: list) -> None:
+        self.rank, self.others = rank, others
+        self.size = len(others)
+
+    def allgather(self, value):
+        vals = list(self.others)
+        vals[self.rank] = value
+        return vals
+
+
+# ----------------------------------------------------------------------------- detection
+def test_launcher_size_reads_the_launchers_variables():
+    assert par.launcher_size({}) == 1
+    assert par.launcher_size({"PMI_SIZE": "3"}) == 3
+    assert par.launcher_size({"OMPI_COMM_WORLD_SIZE": "4"}) == 4
+    assert par.launcher_size({"PMI_SIZE": " "}) == 1
+    with pytest.raises(par.MPIError, match="not a number"):
+        par.launcher_size({"PMI_SIZE": "three"})
+
+
+def test_serial_run_does_not_import_mpi4py():
+    env = {k: v for k, v in os.environ.items() if k not in par.SIZE_VARIABLES}
+    code = (
+        "import sys; from fiberflow.fem import parallel, simulate; "
+        "assert parallel.world() is None; assert 'mpi4py' not in sys.modules, 'mpi4py imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=60)
+
+
+def test_check_size_refuses_two_ranks():
+    par.check_size(None)
+    par.check_size(FakeComm(0, [None] * 3))
+    with pytest.raises(par.MPIError, match="at least 3 ranks"):
+        par.check_size(FakeComm(0, [None] * 2))
+
+
+# ----------------------------------------------------------------------------- reductions
+def test_reductions_are_identities_without_mpi():
+    a = np.arange(4.0)
+    assert par.total(a, None) is a
+    assert par.minimum(a, None) is a and par.maximum(a, None) is a
+    assert par.all_ranks(True, None) and not par.all_ranks(False, None)
+    assert par.first_error("x", None) == "x" and par.first_error(None, None) is None
+    np.testing.assert_array_equal(par.gather_rows(a.reshape(2, 2), None), a.reshape(2, 2))
+
+
+def test_reductions_combine_the_ranks_in_order():
+    others = [np.zeros(2), np.array([1.0, 5.0]), np.array([3.0, -1.0])]
+    comm = FakeComm(1, others)
+    np.testing.assert_array_equal(par.total(others[1], comm), [4.0, 4.0])
+    # rank 0 of a distributed mesh has no elements: it passes None to min/max
+    comm = FakeComm(0, [None, others[1], others[2]])
+    np.testing.assert_array_equal(par.minimum(None, comm), [1.0, -1.0])
+    np.testing.assert_array_equal(par.maximum(None, comm), [3.0, 5.0])
+    with pytest.raises(ValueError, match="no rank"):
+        par.minimum(None, FakeComm(0, [None, None, None]))
+    assert not par.all_ranks(True, FakeComm(0, [True, False, True]))
+    assert par.first_error(None, FakeComm(0, [None, None, "bad"])) == "rank 2: bad"
+    rows = par.gather_rows(np.ones((1, 2)), FakeComm(0, [None, np.zeros((2, 2))]))
+    np.testing.assert_array_equal(rows, [[1, 1], [0, 0], [0, 0]])
+
+
+# ------------------------------------------------------------------------------- geometry
+def test_rim_vertices_by_radius_and_height():
+    xyz = np.array([[30.0, 0, 0], [0, 30.0, 1.5], [0, -30.0, 0], [29.0, 0, 0], [0, 30.0, 3.0]])
+    np.testing.assert_array_equal(par.rim_vertices(xyz, 30.0, 0.0), [0, 2])
+    np.testing.assert_array_equal(par.rim_vertices(xyz, 30.0, 3.0), [4])
+    assert len(par.rim_vertices(np.zeros((0, 3)), 30.0, 0.0)) == 0
+
+
+def test_unique_points_drops_copies_of_shared_vertices():
+    keys = np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0], [0.0, 1.0 + 1e-13], [5.0, 5.0]])
+    np.testing.assert_array_equal(par.unique_points(keys, tol=1e-9), [0, 1, 4])
+
+
+def test_checkpoint_name_per_rank():
+    from fiberflow.fem.squeeze import checkpoint_name
+
+    assert checkpoint_name(None) == "checkpoint.npz"
+    assert checkpoint_name(FakeComm(2, [None] * 3)) == "checkpoint-rank2of3.npz"
+
+
+# --------------------------------------------------------------------------- mpirun runs
+def _mpirun() -> Path:
+    pytest.importorskip("mpi4py")
+    mpirun = Path(sys.executable).parent / "mpirun"
+    if not mpirun.exists():
+        pytest.skip(f"no mpirun next to {sys.executable} (pip install -e '.[mpi]')")
+    return mpirun
+
+
+def _env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in par.SIZE_VARIABLES}
+    env["OPENBLAS_NUM_THREADS"] = "1"
+    src = str(HERE.parent / "src")
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH")) if p)
+    return env
+
+
+def _launch(n: int, *args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    cmd = [str(_mpirun()), "-np", str(n), sys.executable, *args]
+    return subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """``(serial, mpi)`` results of the runner's cases, and the MPI run's output folder."""
+    tmp = tmp_path_factory.mktemp("mpi")
+    proc = _launch(3, str(RUNNER), str(tmp / "mpi.json"), str(tmp / "out"))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    cmd = [sys.executable, str(RUNNER), str(tmp / "serial.json"), str(tmp / "serial")]
+    serial = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
+    assert serial.returncode == 0, serial.stderr[-3000:]
+    load = lambda name: json.loads((tmp / name).read_text())  # noqa: E731
+    return load("serial.json"), load("mpi.json"), tmp / "out"
+
+
+@pytest.mark.parametrize("case", ["noslip_tensorial_direct", "slip_iiso_iterative", "resumed"])
+def test_mpi_matches_serial(runs, case):
+    serial, mpi, _ = runs
+    assert mpi["ranks"] == 3
+    s, p = serial[case], mpi[case]
+    assert p["ne"] == s["ne"] and p["ndof"] == s["ndof"]  # global counts
+    assert p["iterations"] == s["iterations"]
+    for key in ("force", "semi_axes", "semi_axes_top", "volume", "A", "A_min", "A_max"):
+        a, b = np.asarray(s[key]), np.asarray(p[key])
+        np.testing.assert_allclose(b, a, rtol=RTOL, atol=RTOL * np.abs(a).max(), err_msg=key)
+
+
+def test_mpi_files(runs):
+    _, mpi, out = runs
+    assert mpi["resumed"]["resumed_at_step"] == 4  # resumed from the complete per-rank state
+    names = {p.name for p in out.iterdir()}
+    assert {f"checkpoint-rank{r}of3.npz" for r in range(3)} <= names
+    assert "results.json" in names and "checkpoint.npz" not in names
+    assert json.loads((out / "results.json").read_text())["info"]["meta"]["mpi_ranks"] == 3
+    pvd = (out / "vtk" / "squeeze.pvd").read_text()
+    assert 'part="1"' in pvd and 'part="2"' in pvd  # one VTU piece per rank with elements
+
+
+def test_mpirun_two_ranks_is_refused(tmp_path):
+    case = HERE.parent / "examples" / "noslip_tensorial.toml"
+    proc = _launch(2, "-m", "fiberflow.cli", "squeeze", str(case), "--out", str(tmp_path),
+                   "--no-progress", timeout=60)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "at least 3 ranks" in proc.stderr
+    assert proc.stderr.count("fiberflow: error") == 1  # rank 0 reports, rank 1 stays silent
+
+
+def test_serial_resume_refuses_per_rank_checkpoints(tmp_path):
+    from fiberflow.fem import paper_A0, simulate
+
+    (tmp_path / "checkpoint-rank0of3.npz").write_bytes(b"")
+    with pytest.raises(ValueError, match="per-rank checkpoints of an MPI run"):
+        simulate(paper_A0(), "tensorial", bc="slip", maxh=15.0, n_steps=1, compression=0.01,
+                 out=tmp_path, resume=True, progress=False)  # fmt: skip
