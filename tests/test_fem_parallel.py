@@ -63,11 +63,13 @@ def test_serial_run_does_not_import_mpi4py():
     subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=60)
 
 
-def test_check_size_refuses_two_ranks():
+def test_check_size_takes_three_ranks():
     par.check_size(None)
     par.check_size(FakeComm(0, [None] * 3))
     with pytest.raises(par.MPIError, match="at least 3 ranks"):
         par.check_size(FakeComm(0, [None] * 2))
+    with pytest.raises(par.MPIError, match="at most 3 ranks"):
+        par.check_size(FakeComm(0, [None] * 4))
 
 
 # ----------------------------------------------------------------------------- reductions
@@ -174,13 +176,15 @@ def test_mpi_files(runs):
     assert 'part="1"' in pvd and 'part="2"' in pvd  # one VTU piece per rank with elements
 
 
-def test_mpirun_two_ranks_is_refused(tmp_path):
+@pytest.mark.parametrize(("n", "says"), [(2, "at least 3 ranks"), (4, "at most 3 ranks")])
+def test_mpirun_other_rank_counts_are_refused(tmp_path, n, says):
     case = HERE.parent / "examples" / "noslip_tensorial.toml"
-    proc = _launch(2, "-m", "fiberflow.cli", "squeeze", str(case), "--out", str(tmp_path),
+    proc = _launch(n, "-m", "fiberflow.cli", "squeeze", str(case), "--out", str(tmp_path),
                    "--no-progress", timeout=60)  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert "at least 3 ranks" in proc.stderr
-    assert proc.stderr.count("fiberflow: error") == 1  # rank 0 reports, rank 1 stays silent
+    assert says in proc.stderr
+    assert proc.stderr.count("fiberflow: error") == 1  # rank 0 reports, the others stay silent
+    assert not (tmp_path / "case.json").exists()  # refused before anything was written
 
 
 def test_serial_resume_refuses_per_rank_checkpoints(tmp_path):

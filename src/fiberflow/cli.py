@@ -320,10 +320,26 @@ def _interrupted(out: Path, hint: str) -> int:
 
 
 def _mpi_root() -> bool:
-    """True unless this is a rank other than 0 of an MPI run (those stay silent, write nothing)."""
-    from fiberflow.fem.parallel import is_root, world
+    """True unless this is a rank other than 0 of an MPI run (those stay silent, write nothing).
+    Raises :class:`fiberflow.fem.parallel.MPIError` for an MPI setup the driver refuses."""
+    from fiberflow.fem.parallel import check_size, is_root, world
 
-    return is_root(world())
+    comm = world()
+    check_size(comm)
+    return is_root(comm)
+
+
+def _mpi_error(exc: Exception) -> int:
+    """Report an MPI setup error once (rank 0, or every rank if MPI itself is unusable)."""
+    from fiberflow.fem.parallel import MPIError, is_root, world
+
+    try:
+        root = is_root(world())
+    except MPIError:
+        root = True
+    if root:
+        _err(str(exc))
+    return EXIT_USAGE
 
 
 def cmd_squeeze(args: argparse.Namespace) -> int:
@@ -346,8 +362,7 @@ def cmd_squeeze(args: argparse.Namespace) -> int:
     except _Stop as stop:
         return stop.code
     except MPIError as exc:
-        _err(str(exc))
-        return EXIT_USAGE
+        return _mpi_error(exc)
     if root:
         write_json(out / "case.json", to_jsonable(case))
     hint = f"fiberflow squeeze {args.case}" + (f" --out {args.out}" if args.out else "")

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "MAX_RANKS",
     "MIN_RANKS",
     "MPIError",
     "all_ranks",
@@ -49,6 +50,11 @@ Array = NDArray[np.float64]
 SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MV2_COMM_WORLD_SIZE")
 #: Fewest ranks of a distributed run: netgen leaves rank 0 without elements.
 MIN_RANKS = 3
+#: Most ranks verified. With 4 or 5 ranks NGSolve 6.2.2608 with the mpich 5.0.2 wheel corrupted
+#: the heap ("free(): corrupted unsorted chunks", segfaults, hangs, wrong forces) even on a plain
+#: OCC cube without fiberflow code (reproducer in the README's MPI section); with 3 ranks only
+#: ranks 1 and 2 exchange data, and every case tried matched the serial run to 1e-12.
+MAX_RANKS = 3
 
 
 class MPIError(RuntimeError):
@@ -115,16 +121,27 @@ def is_root(comm: Any | None) -> bool:
 
 
 def check_size(comm: Any | None) -> None:
-    """Refuse distributed runs with fewer than :data:`MIN_RANKS` ranks.
+    """Refuse distributed runs with fewer than :data:`MIN_RANKS` or more than :data:`MAX_RANKS`
+    ranks.
 
     netgen's ``Mesh.Distribute`` keeps no elements on rank 0, so ``-np 2`` puts the whole mesh on
-    rank 1: a serial solve with communication on top, never what one wants.
+    rank 1: a serial solve with communication on top, never what one wants. More than
+    :data:`MAX_RANKS`: see there.
     """
-    if comm is not None and comm.size < MIN_RANKS:
+    if comm is None:
+        return
+    if comm.size < MIN_RANKS:
         raise MPIError(
             f"the FE driver under MPI needs at least {MIN_RANKS} ranks (rank 0 holds no "
-            f"elements, so -np {comm.size} computes on one rank); use mpirun -np {MIN_RANKS} or "
-            "more, or run serially without mpirun"
+            f"elements, so -np {comm.size} computes on one rank); use mpirun -np {MIN_RANKS}, "
+            "or run serially without mpirun"
+        )
+    if comm.size > MAX_RANKS:
+        raise MPIError(
+            f"the FE driver under MPI is verified with at most {MAX_RANKS} ranks, got "
+            f"-np {comm.size}: with more, NGSolve 6.2.2608 and the mpich 5.0.2 wheel corrupted "
+            f"memory even on a plain netgen mesh (README, 'Parallel runs and MPI'); use "
+            f"mpirun -np {MAX_RANKS}"
         )
 
 
