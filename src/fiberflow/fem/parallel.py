@@ -1,10 +1,11 @@
 """MPI helpers of the FE squeeze driver: communicator detection, reductions, gathers, the mesh.
 
-Runs launched as ``mpirun -np N python ...`` (N >= 3) distribute the mesh with netgen's
-``Mesh.Distribute``: rank 0 builds the whole mesh and keeps **no elements**; ranks 1..N-1 hold the
-pieces. NGSolve then works on rank-local dofs (shared dofs kept consistent, "cumulated"), and
-everything the driver computes from rank-local numpy arrays (element counts, volumes, orientation
-statistics, the lateral outline, error checks) goes through the helpers below.
+Runs launched as ``mpirun -np 3 python ...`` distribute the mesh with netgen's
+``Mesh.Distribute``: rank 0 builds the whole mesh and keeps **no elements**; ranks 1 and 2 hold
+the pieces (other rank counts are refused, :func:`check_size`). NGSolve then works on rank-local
+dofs (shared dofs kept consistent, "cumulated"), and everything the driver computes from
+rank-local numpy arrays (element counts, volumes, orientation statistics, the lateral outline,
+error checks) goes through the helpers below.
 
 Detection: :func:`world` first reads the launcher's environment (``PMI_SIZE`` for MPICH/Hydra and
 Intel MPI, ``OMPI_COMM_WORLD_SIZE`` for Open MPI, ``MV2_COMM_WORLD_SIZE`` for MVAPICH) and imports

@@ -591,7 +591,10 @@ def simulate(
         ``"picard"``: plain Picard.
     min_jacobian: smallest admissible ``det(dx/dX)`` at a quadrature point.
     out: output folder (``results.json``, ``checkpoint.npz``, ``vtk/squeeze.pvd``); ``resume``
-        continues from its checkpoint. ``vtk_every``: VTU output interval in steps.
+        continues from its checkpoint. ``vtk_every``: VTU output interval in steps. Under
+        ``mpirun -np 3`` (:mod:`fiberflow.fem.parallel`) rank 0 writes ``results.json``, the
+        VTU series has one piece per rank with elements, and the checkpoints are per rank
+        (``checkpoint-rank<r>of3.npz``).
     progress: show a rich progress bar.
 
     Hooks for studying the numerics (:mod:`fiberflow.fem.artifacts`); the defaults are the

@@ -272,11 +272,12 @@ class StokesSolver:
     # ------------------------------------------------------------------------------- iterative
     def _preconditioner(self):
         """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space."""
+        if self.parallel:
+            return self._parallel_preconditioner()
         self.a_v.Assemble()
-        factor = "masterinverse" if self.parallel else "sparsecholesky"  # see _direct_inverse
-        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse=factor)
+        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="sparsecholesky")
         self.m_p.Assemble()
-        Minv = self.m_p.mat.Inverse(inverse=factor)
+        Minv = self.m_p.mat.Inverse(inverse="sparsecholesky")
         E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
         return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
 
@@ -317,6 +318,17 @@ class StokesSolver:
         rank 0 and factors it there with its sparse direct solver, so the distributed run solves
         the same system as the serial one (also for a non-symmetric Newton tangent)."""
         return "masterinverse" if self.parallel else "umfpack"
+
+    def _parallel_preconditioner(self):
+        """:meth:`_preconditioner` on a distributed mesh: the same two blocks, each factored by
+        ``masterinverse`` (see :meth:`_direct_inverse`), so MinRes/GMRes take the serial run's
+        iterations."""
+        self.a_v.Assemble()
+        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="masterinverse")
+        self.m_p.Assemble()
+        Minv = self.m_p.mat.Inverse(inverse="masterinverse")
+        E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
+        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
 
     @staticmethod
     def _cumulate(r) -> None:
