@@ -293,9 +293,20 @@ def _check_supported(simulate: Any, kw: dict[str, Any]) -> None:
         raise _Stop(EXIT_UNAVAILABLE)
 
 
-def _interrupted(out: Path, hint: str) -> int:
+def _checkpoint(out: Path) -> tuple[Path, bool]:
+    """``(path, exists)`` of the run's checkpoint: ``checkpoint.npz``, or for an MPI run the
+    per-rank files as the pattern ``checkpoint-rank*.npz``."""
     ckpt = out / "checkpoint.npz"
-    if ckpt.exists():
+    if not ckpt.exists() and any(out.glob("checkpoint-rank*.npz")):
+        return out / "checkpoint-rank*.npz", True
+    return ckpt, ckpt.exists()
+
+
+def _interrupted(out: Path, hint: str) -> int:
+    ckpt, found = _checkpoint(out)
+    if "*" in ckpt.name:
+        hint = f"mpirun -np <the same number of ranks> {hint}"
+    if found:
         _err(
             f"interrupted; the last finished step is checkpointed in {ckpt}. "
             f"Resume with: {hint} --resume"
@@ -308,9 +319,34 @@ def _interrupted(out: Path, hint: str) -> int:
     return EXIT_INTERRUPTED
 
 
+def _mpi_root() -> bool:
+    """True unless this is a rank other than 0 of an MPI run (those stay silent, write nothing).
+    Raises :class:`fiberflow.fem.parallel.MPIError` for an MPI setup the driver refuses."""
+    from fiberflow.fem.parallel import check_size, is_root, world
+
+    comm = world()
+    check_size(comm)
+    return is_root(comm)
+
+
+def _mpi_error(exc: Exception) -> int:
+    """Report an MPI setup error once (rank 0, or every rank if MPI itself is unusable)."""
+    from fiberflow.fem.parallel import MPIError, is_root, world
+
+    try:
+        root = is_root(world())
+    except MPIError:
+        root = True
+    if root:
+        _err(str(exc))
+    return EXIT_USAGE
+
+
 def cmd_squeeze(args: argparse.Namespace) -> int:
-    """Run the finite-element squeeze flow described by a TOML case file."""
+    """Run the finite-element squeeze flow described by a TOML case file (also under
+    ``mpirun -np N``, N >= 3: see the README's "Parallel runs and MPI")."""
     from fiberflow.case import to_jsonable
+    from fiberflow.fem.parallel import MPIError
     from fiberflow.studies.base import write_json
 
     try:
@@ -322,24 +358,31 @@ def cmd_squeeze(args: argparse.Namespace) -> int:
             return EXIT_OK
         simulate, SimulationError = _fem_simulate()
         _check_supported(simulate, kw)
+        root = _mpi_root()
     except _Stop as stop:
         return stop.code
-    write_json(out / "case.json", to_jsonable(case))
+    except MPIError as exc:
+        return _mpi_error(exc)
+    if root:
+        write_json(out / "case.json", to_jsonable(case))
     hint = f"fiberflow squeeze {args.case}" + (f" --out {args.out}" if args.out else "")
     try:
         res = simulate(kw.pop("A0"), kw.pop("model"), **kw)
     except KeyboardInterrupt:
         return _interrupted(out, hint)
     except SimulationError as exc:
-        _err(
-            f"the simulation stopped: {exc}. Change the case (finer steps, smaller compression) "
-            f"and rerun, or continue from the checkpoint with: {hint} --resume"
-        )
+        if root:  # every rank raises the same error
+            _err(
+                f"the simulation stopped: {exc}. Change the case (finer steps, smaller "
+                f"compression) and rerun, or continue from the checkpoint with: {hint} --resume"
+            )
         return EXIT_FAILED
-    except ValueError as exc:
-        _err(f"{args.case}: {exc}")
+    except (ValueError, MPIError) as exc:
+        if root:
+            _err(f"{args.case}: {exc}")
         return EXIT_USAGE
-    _print_squeeze(con, res, out)
+    if root:
+        _print_squeeze(con, res, out)
     return EXIT_OK
 
 
@@ -367,9 +410,9 @@ def _print_squeeze(con: Any, res: Any, out: Path) -> None:
         )
     )
     con.print(f"volume drift max |V/V0 - 1| = {np.max(np.abs(vol / vol[0] - 1.0)):.3g}")
+    ckpt, _ = _checkpoint(out)
     con.print(
-        f"wrote {out / 'results.json'}, {out / 'vtk'} (ParaView: open squeeze.pvd), "
-        f"{out / 'checkpoint.npz'}"
+        f"wrote {out / 'results.json'}, {out / 'vtk'} (ParaView: open squeeze.pvd), {ckpt}"
     )
 
 

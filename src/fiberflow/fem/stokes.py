@@ -139,7 +139,8 @@ class StokesSolver:
         self.W = L2(self.mesh, order=0, dim=36)
         self.visc = GridFunction(self.W)  # Mandel 6x6 per element, row-major
         self.up = GridFunction(self.X)
-        self.ndof = self.X.ndof
+        self.parallel = self.mesh.comm.size > 1  # a distributed mesh (MPI): see _parallel_*
+        self.ndof = self.X.ndofglobal  # = X.ndof in serial runs
         if solver == "auto":
             solver = "direct" if self.ndof <= AUTO_DIRECT_MAX_DOFS else "iterative"
         if solver not in ("direct", "iterative"):
@@ -198,6 +199,8 @@ class StokesSolver:
 
     @property
     def symmetric_viscosity(self) -> bool:
+        if self.parallel:
+            return self._parallel_symmetric_viscosity()
         Vm = self.visc.vec.FV().NumPy().reshape(-1, 6, 6)
         tol = 1e-12 * np.abs(Vm).max()
         return bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
@@ -231,7 +234,7 @@ class StokesSolver:
 
         from ngsolve import TaskManager
 
-        if self.threads and self.ndof >= THREADS_MIN_DOFS:
+        if self.threads and not self.parallel and self.ndof >= THREADS_MIN_DOFS:
             return TaskManager()
         return contextlib.nullcontext()
 
@@ -255,25 +258,28 @@ class StokesSolver:
         tangent for Newton); ``False`` reuses the last assembled matrix.
         """
         t0 = time.perf_counter()
+        if self.parallel:
+            self._cumulate(r)
         with self._tasks():
             if assemble and self.solver == "direct":
                 self.a.Assemble()
-            elif assemble:  # the iterative path applies K block-wise (see _operator)
+            elif assemble and self.parallel:  # MinRes on the assembled distributed matrix
+                self.a.Assemble()
+            elif assemble:  # the serial iterative path applies K block-wise (see _operator)
                 self.a_v.Assemble()
                 self.b.Assemble()
         ta = time.perf_counter() - t0 + self._assembly_seconds
         t1 = time.perf_counter()
         if self.solver == "direct":
             with self._tasks():
-                inv = self.a.mat.Inverse(self.X.FreeDofs(), inverse="umfpack")
+                inv = self.a.mat.Inverse(self.X.FreeDofs(), inverse=self._direct_inverse())
                 dx_ = (inv * r).Evaluate()
             info = SolveInfo(1, 0.0, ta, True, "direct", [1])
         else:
             dx_, info = self._iterative(r)
             info.assembly_seconds += ta
         info.seconds = time.perf_counter() - t1
-        d = dx_.FV().NumPy()
-        if not np.all(np.isfinite(d)):
+        if not self._finite(dx_):
             raise SolverError("the linear solve produced non-finite values")
         self.up.vec.data -= dx_
         return info
@@ -287,6 +293,8 @@ class StokesSolver:
     def _preconditioner(self):
         """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space,
         from the velocity block as last assembled."""
+        if self.parallel:
+            return self._parallel_preconditioner()
         self.invalidate_preconditioner()  # free the old factor before building the new one
         t0 = time.perf_counter()
         if self.factor == "pardiso":  # outside the TaskManager: MKL runs its own threads
@@ -319,7 +327,7 @@ class StokesSolver:
         refactored = False
         if self._pre is None:
             self._pre, refactored = self._preconditioner(), True
-        K = self._operator()
+        K = self.a.mat if self.parallel else self._operator()
         history: list[int] = []
         while True:
             ksp = MinResSolver(K, self._pre, tol=self.tol, maxiter=self.maxiter)
@@ -327,7 +335,7 @@ class StokesSolver:
                 dx_ = ksp.Solve(r)
             its = int(ksp.iterations)
             history.append(its)
-            ok = its < self.maxiter and bool(np.all(np.isfinite(dx_.FV().NumPy())))
+            ok = its < self.maxiter and self._finite(dx_)
             if ok:
                 if its > self.rebuild_iterations:
                     self.invalidate_preconditioner()  # stale factor: refactor before the next solve
@@ -341,6 +349,47 @@ class StokesSolver:
         if hasattr(getattr(self, "_Ainv", None), "release"):
             self._Ainv.release()  # PARDISO memory is not Python's: free it now
         self._pre = self._Ainv = None
+
+    # -------------------------------------------------------------------- MPI (distributed mesh)
+    def _direct_inverse(self) -> str:
+        """UMFPACK in serial runs; under MPI ``"masterinverse"``: NGSolve gathers the matrix to
+        rank 0 and factors it there with its sparse direct solver, so the distributed run solves
+        the same system as the serial one (also for a non-symmetric Newton tangent)."""
+        return "masterinverse" if self.parallel else "umfpack"
+
+    def _parallel_preconditioner(self):
+        """:meth:`_preconditioner` on a distributed mesh: the same two blocks, each factored by
+        ``masterinverse`` (see :meth:`_direct_inverse`; ``factor=`` does not apply), so MinRes
+        takes the serial run's iterations."""
+        self.a_v.Assemble()
+        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="masterinverse")
+        self.m_p.Assemble()
+        Minv = self.m_p.mat.Inverse(inverse="masterinverse")
+        E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
+        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
+
+    @staticmethod
+    def _cumulate(r) -> None:
+        """Make the (distributed, after ``Apply``) right-hand side ``r`` consistent on all ranks.
+
+        Measured (slip IISO, iterative): MinRes started from the distributed vector stagnated at
+        a relative residual of 1e-8 (500 iterations, no convergence to 1e-10) on the second
+        Picard solve; from the cumulated one it converges in the serial run's iteration counts.
+        """
+        r.Cumulate()
+
+    def _finite(self, vec) -> bool:
+        """No NaN/Inf in ``vec`` on any rank (a collective call under MPI)."""
+        ok = bool(np.all(np.isfinite(vec.FV().NumPy())))
+        return bool(self.mesh.comm.Min(float(ok)) > 0.5) if self.parallel else ok
+
+    def _parallel_symmetric_viscosity(self) -> bool:
+        """:attr:`symmetric_viscosity` over all ranks (rank 0 of a distributed mesh is empty)."""
+        Vm = self.visc.vec.FV().NumPy().reshape(-1, 6, 6)
+        comm = self.mesh.comm
+        tol = 1e-12 * comm.Max(float(np.abs(Vm).max()) if len(Vm) else 0.0)
+        ok = bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
+        return bool(comm.Min(float(ok)) > 0.5)
 
 
 def _factor_kind(factor: str) -> str:
