@@ -288,3 +288,23 @@ def test_property_rhs(s, model, closure):
     assert np.all(np.isfinite(dA))
     assert abs(np.trace(dA)) < 1e-12
     np.testing.assert_allclose(dA, dA.T, atol=1e-12)
+
+
+def test_step_rate_sets_the_substeps():
+    """``rate`` (the global max|L| of a batch split over MPI ranks) fixes the substep count:
+    equal to this batch's max it changes nothing (bit for bit); larger, it takes more substeps,
+    which moves ``A`` only by the RK4 error (< 1e-8 at 0.05 strain per step); smaller is refused."""
+    from fiberflow.orientation import step
+
+    rng = np.random.default_rng(7)
+    L = rng.standard_normal((20, 3, 3))
+    L -= np.trace(L, axis1=1, axis2=2)[:, None, None] * np.eye(3) / 3.0
+    A = np.broadcast_to(np.eye(3) / 3.0, (20, 3, 3)).copy()
+    rmax = float(np.sqrt(np.max(np.einsum("eij,eij->e", L, L))))
+    base = step(A, L, 0.01, "folgar_tucker", "IBOF", xi=1.0, Ci=0.01)
+    same = step(A, L, 0.01, "folgar_tucker", "IBOF", xi=1.0, Ci=0.01, rate=rmax)
+    finer = step(A, L, 0.01, "folgar_tucker", "IBOF", xi=1.0, Ci=0.01, rate=10 * rmax)
+    assert np.array_equal(base, same)
+    assert 0.0 < np.abs(finer - base).max() < 1e-8
+    with pytest.raises(ValueError, match="below max"):
+        step(A, L, 0.01, "folgar_tucker", "IBOF", xi=1.0, Ci=0.01, rate=0.5 * rmax)

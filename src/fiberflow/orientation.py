@@ -512,6 +512,7 @@ def step(
     closure: str = "IBOF",
     *,
     max_strain: float = 0.02,
+    rate: float | None = None,
     **params: Any,
 ) -> Array:
     """Advance every point by ``dt`` under its own ``L`` (held constant over the step).
@@ -519,6 +520,8 @@ def step(
     Classical fourth-order Runge-Kutta (order 4, Kutta 1901) with ``m`` equal substeps, ``m`` the
     smallest integer with ``max|L| dt / m <= max_strain`` (``|L|`` the Frobenius norm, max over
     the batch), so the local error is ``O((|L| dt / m)^5)``. Returns the batch ``A`` after ``dt``.
+    ``rate`` replaces ``max|L|`` (it must not be smaller): a batch split over MPI ranks passes the
+    global maximum so that every piece takes the substeps of the whole batch.
     """
     name = _model_name(model)
     key = closure_name(closure)
@@ -529,7 +532,11 @@ def step(
         raise ValueError(f"dt must be finite and >= 0, got {dt}")
     if not (max_strain > 0.0):
         raise ValueError(f"max_strain must be positive, got {max_strain}")
-    rate = float(np.sqrt(np.max(np.einsum("...ij,...ij->...", L, L), initial=0.0)))
+    local = float(np.sqrt(np.max(np.einsum("...ij,...ij->...", L, L), initial=0.0)))
+    if rate is None:
+        rate = local
+    elif not rate >= local:
+        raise ValueError(f"rate = {rate} is below max|L| = {local} of this batch")
     m = max(1, int(np.ceil(rate * dt / max_strain)))
     h = dt / m
     rhs = _RHS[name]

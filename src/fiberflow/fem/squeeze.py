@@ -608,7 +608,8 @@ def simulate(
         ``"picard"``: plain Picard.
     min_jacobian: smallest admissible ``det(dx/dX)`` at a quadrature point.
     out: output folder (``results.json``, ``checkpoint.npz``, ``vtk/squeeze.pvd``); ``resume``
-        continues from its checkpoint. ``vtk_every``: VTU output interval in steps. Under
+        continues from its checkpoint (and starts afresh when the folder has none; the result's
+        ``info["resumed_at_step"]`` says which). ``vtk_every``: VTU output interval in steps. Under
         ``mpirun -np 3`` (:mod:`fiberflow.fem.parallel`) rank 0 writes ``results.json``, the
         VTU series has one piece per rank with elements, and the checkpoints are per rank
         (``checkpoint-rank<r>of3.npz``).
@@ -651,17 +652,21 @@ def simulate(
     key = closure_name(closure)
     params = {"xi": xi, "Ci": Ci}
     step_fn = orientation_step or _orientation.step
+    comm = _par.world()
 
     def advance(A: Array, L: Array, dt: float) -> Array:
         if orientation_model in (None, "none"):
             return A
-        return np.asarray(step_fn(A, L, dt, orientation_model, key, **params), dtype=float)
+        kw = dict(params)
+        if comm is not None and step_fn is _orientation.step:  # the serial run's substeps
+            rates = np.sqrt(np.einsum("eij,eij->e", L, L))
+            kw["rate"] = float(_par.maximum(rates.max() if len(rates) else None, comm))
+        return np.asarray(step_fn(A, L, dt, orientation_model, key, **kw), dtype=float)
 
     eta_ref = float(vm.eta) if not isinstance(vm.eta, ShearThinning) else float(
         np.asarray(vm.eta_at(np.diag([0.5, 0.5, -1.0]) * plate_speed / h0))
     )
     t_setup = time.perf_counter()
-    comm = _par.world()
     _par.check_size(comm)
     if mesh is None:
         cm = cylinder_mesh(h0, r0, maxh, layers=layers, symmetric=symmetric, kind=mesh_kind,
