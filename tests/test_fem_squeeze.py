@@ -91,6 +91,12 @@ def test_iterative_solver_matches_direct(factor):
     i = simulate(paper_A0(), "tensorial", solver="iterative", factor=factor, linear_tol=1e-12,
                  **kw)  # fmt: skip
     np.testing.assert_allclose(i.force, d.force, rtol=1e-9)
+    # counters: one "iteration" and one factorization per direct solve; MinRes iterates and
+    # reuses its factor (built once at the first solve of this small, slowly changing run)
+    np.testing.assert_array_equal(d.linear_iterations, d.iterations)
+    np.testing.assert_array_equal(d.factorizations, d.iterations)
+    assert np.all(i.linear_iterations[1:] > i.iterations[1:])
+    assert i.factorizations[0] == 1 and i.factorizations.sum() <= 2
     np.testing.assert_allclose(i.semi_axes, d.semi_axes, rtol=1e-8)
 
 

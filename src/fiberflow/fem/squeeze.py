@@ -162,8 +162,10 @@ class FEResult:
     1e-9), ``A`` (n, 3, 3; volume mean), ``force`` (N). FE-specific: ``plate_speed`` (mm/s at that
     instant), ``semi_axes_top``/``angle_top`` (outline at the top plate), ``volume`` (mm^3, full
     sample), ``A_min``/``A_max`` (n, 3, 3; element-wise extremes), ``iterations`` (solves per
-    step), ``wall_time`` (s per step), ``outline_mid``/``outline_top`` (lists of (k, 2) polylines),
-    ``sigma33_normalized`` (``F / (area_top eta epsdot)``), ``info``.
+    step), ``linear_iterations`` (Krylov iterations per step; 1 per direct solve),
+    ``factorizations`` (factorizations per step), ``wall_time`` (s per step),
+    ``outline_mid``/``outline_top`` (lists of (k, 2) polylines), ``sigma33_normalized``
+    (``F / (area_top eta epsdot)``), ``info``.
     """
 
     compression: Array
@@ -182,6 +184,8 @@ class FEResult:
     iterations: Array
     wall_time: Array
     sigma33_normalized: Array
+    linear_iterations: Array
+    factorizations: Array
     outline_mid: list[Array] = field(default_factory=list)
     outline_top: list[Array] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
@@ -206,7 +210,7 @@ class FEResult:
 _HISTORY_KEYS = (
     "compression", "height", "time", "semi_axes", "angle", "A", "force", "plate_speed",
     "semi_axes_top", "angle_top", "volume", "A_min", "A_max", "iterations", "wall_time",
-    "sigma33_normalized",
+    "sigma33_normalized", "linear_iterations", "factorizations",
 )  # fmt: skip
 
 
@@ -812,8 +816,9 @@ class _Run:
         if "u_prev" in arrays:
             self.u_prev, self.L_prev = arrays["u_prev"], arrays["L_prev"]
             self.dt_prev = float(arrays["dt_prev"])
-        for key in self.hist:
-            self.hist[key] = list(arrays["h_" + key])
+        n_rec = len(arrays["h_compression"])
+        for key in self.hist:  # counters a checkpoint of an older version lacks: zero
+            self.hist[key] = list(arrays.get("h_" + key, np.zeros(n_rec)))
         for key in self.outlines:
             n = len(self.hist["compression"])
             self.outlines[key] = [arrays[f"o_{key}_{i}"] for i in range(n)]
@@ -837,7 +842,8 @@ class _Run:
 
     def result(self) -> FEResult:
         h = {k: np.array(v, dtype=float) for k, v in self.hist.items()}
-        h["iterations"] = h["iterations"].astype(int)
+        for key in ("iterations", "linear_iterations", "factorizations"):
+            h[key] = h[key].astype(int)
         return FEResult(**h, outline_mid=list(self.outlines["mid"]),
                         outline_top=list(self.outlines["top"]), info=self.info)  # fmt: skip
 
@@ -889,7 +895,7 @@ class _Run:
                     volume=_par.total(vol.sum(), fe.comm) * (2.0 if fe.cm.symmetric else 1.0),
                     A_min=amin,
                     A_max=amax, iterations=its, wall_time=0.0,
-                    sigma33_normalized=s33n)  # fmt: skip
+                    sigma33_normalized=s33n, linear_iterations=0, factorizations=0)  # fmt: skip
         for key, v in vals.items():
             self.hist[key].append(v)
         self.outlines["mid"].append(mid)
@@ -921,6 +927,7 @@ class _Run:
         """
         fe, k = self.fe, self.k
         t0 = time.perf_counter()
+        counts0 = (fe.S.linear_iterations, fe.S.factorizations)
         h0 = fe.cm.h0
         w, w_s, its, L, D = self.solve_at(self.c[k] * h0)
         u = fe.S.up.components[0].vec.FV().NumPy() / w_s
@@ -928,7 +935,7 @@ class _Run:
         if self.out is not None and (k % self.vtk_every == 0 or k == self.n_steps):
             self.write_vtk(self.t[k])
         if k == self.n_steps:
-            self.hist["wall_time"][-1] = time.perf_counter() - t0
+            self._count(t0, counts0)
             self.k = k + 1  # finished
             return
         dd = (self.c[k + 1] - self.c[k]) * h0
@@ -955,8 +962,15 @@ class _Run:
         fe.check_mesh(k + 1)
         self.u_prev, self.L_prev, self.dt_prev = u, L, dd
         self.hist["iterations"][-1] = its
-        self.hist["wall_time"][-1] = time.perf_counter() - t0
+        self._count(t0, counts0)
         self.k = k + 1
+
+    def _count(self, t0: float, counts0: tuple[int, int]) -> None:
+        """Wall time, Krylov iterations and factorizations of the step just recorded."""
+        S = self.fe.S
+        self.hist["wall_time"][-1] = time.perf_counter() - t0
+        self.hist["linear_iterations"][-1] = S.linear_iterations - counts0[0]
+        self.hist["factorizations"][-1] = S.factorizations - counts0[1]
 
     def execute(self) -> FEResult:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn

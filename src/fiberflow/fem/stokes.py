@@ -152,6 +152,8 @@ class StokesSolver:
         self._plates = plates
         self._pre = None  # cached (Ainv, Minv) for the iterative solver
         self.factor_seconds = 0.0  # wall time of the last preconditioner build
+        self.linear_iterations = 0  # Krylov iterations of all solves (1 per direct solve)
+        self.factorizations = 0  # factorizations of all solves
         self._forms()
 
     # ----------------------------------------------------------------------------------- forms
@@ -281,6 +283,8 @@ class StokesSolver:
         info.seconds = time.perf_counter() - t1
         if not self._finite(dx_):
             raise SolverError("the linear solve produced non-finite values")
+        self.linear_iterations += info.iterations
+        self.factorizations += int(info.refactored)
         self.up.vec.data -= dx_
         return info
 
