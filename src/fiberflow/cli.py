@@ -344,7 +344,7 @@ def _mpi_error(exc: Exception) -> int:
 
 def cmd_squeeze(args: argparse.Namespace) -> int:
     """Run the finite-element squeeze flow described by a TOML case file (also under
-    ``mpirun -np N``, N >= 3: see the README's "Parallel runs and MPI")."""
+    ``mpirun -np 3``: see the README's "Parallel runs and MPI")."""
     from fiberflow.case import to_jsonable
     from fiberflow.fem.parallel import MPIError
     from fiberflow.studies.base import write_json

@@ -225,17 +225,24 @@ def cylinder_mesh(
     if kind not in ("layered", "occ"):
         raise ValueError(f"kind must be 'layered' or 'occ', got {kind!r}")
     heights = _ring_heights(h, layers, bottom, kind)
-    if comm is not None:
-        return _distributed(h0, r0, symmetric, maxh, layers, kind, heights, comm)
-    if kind == "layered":
-        ngmesh, rings = _layered(h, r0, maxh, layers, bottom)
-        mesh = Mesh(ngmesh)
-    elif kind == "occ":
-        ngmesh, _ = _occ(h, r0, maxh, bottom)
-        mesh = Mesh(ngmesh)
-        rings = _occ_rings(mesh, h, r0, bottom)
+
+    def build():  # (netgen mesh, rings by serial vertex number)
+        if kind == "layered":
+            return _layered(h, r0, maxh, layers, bottom)
+        return _occ(h, r0, maxh, bottom)
+
+    if comm is not None:  # rank 0 builds, every rank gets its piece; rings by height only
+        from .parallel import distribute_mesh
+
+        ngmesh = distribute_mesh(lambda: build()[0], comm)
+        rings = {}
+    else:
+        ngmesh, rings = build()
+    mesh = Mesh(ngmesh)
+    if kind == "occ":
         layers = 0
-    return CylinderMesh(mesh, h0, r0, symmetric, maxh, layers, kind, rings, heights)
+        rings = _occ_rings(mesh, h, r0, bottom) if comm is None else {}
+    return CylinderMesh(mesh, h0, r0, symmetric, maxh, layers, kind, rings, heights, comm)
 
 
 def _ring_heights(h: float, layers: int, bottom: str, kind: str) -> dict[str, float]:
@@ -245,22 +252,3 @@ def _ring_heights(h: float, layers: int, bottom: str, kind: str) -> dict[str, fl
         heights["mid"] = (layers // 2) * (h / layers)
     return heights
 
-
-def _distributed(h0: float, r0: float, symmetric: bool, maxh: float, layers: int, kind: str,
-                 heights: dict[str, float], comm: Any) -> CylinderMesh:  # fmt: skip
-    """This rank's piece of the mesh, built on rank 0 and distributed."""
-    from ngsolve import Mesh
-
-    from .parallel import distribute_mesh
-
-    h = h0 / 2.0 if symmetric else h0
-    bottom = "mid" if symmetric else "bottom"
-
-    def build():
-        if kind == "layered":
-            return _layered(h, r0, maxh, layers, bottom)[0], None
-        return _occ(h, r0, maxh, bottom)[0], None
-
-    ngmesh, _ = distribute_mesh(build, comm)
-    return CylinderMesh(Mesh(ngmesh), h0, r0, symmetric, maxh, layers if kind == "layered" else 0,
-                        kind, {}, heights, comm)  # fmt: skip

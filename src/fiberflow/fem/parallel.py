@@ -233,9 +233,9 @@ def unique_points(keys: Array, *, tol: float) -> NDArray[np.int64]:
 
 
 # -------------------------------------------------------------------------------------- mesh
-def distribute_mesh(build: Callable[[], tuple[Any, Any]], comm: Any) -> tuple[Any, Any]:
-    """Rank 0 calls ``build() -> (netgen mesh, extra)`` and distributes the mesh; the others
-    receive their piece. Returns the rank's netgen mesh and ``extra`` (broadcast from rank 0).
+def distribute_mesh(build: Callable[[], Any], comm: Any) -> Any:
+    """Rank 0 calls ``build() -> netgen mesh`` and distributes it; the others receive their
+    piece. Returns the rank's netgen mesh.
 
     A failure of ``build`` on rank 0 is raised on every rank (as :class:`MPIError` off rank 0).
     """
@@ -243,13 +243,13 @@ def distribute_mesh(build: Callable[[], tuple[Any, Any]], comm: Any) -> tuple[An
 
     if comm.rank == 0:
         try:
-            ngmesh, extra = build()
+            ngmesh = build()
         except Exception as exc:
-            comm.bcast(("error", f"{type(exc).__name__}: {exc}"), root=0)
+            comm.bcast(f"{type(exc).__name__}: {exc}", root=0)
             raise
-        comm.bcast(("ok", extra), root=0)
-        return ngmesh.Distribute(comm), extra
-    status, extra = comm.bcast(None, root=0)
-    if status == "error":
-        raise MPIError(f"rank 0 could not build the mesh: {extra}")
-    return ngm.Mesh.Receive(comm), extra
+        comm.bcast(None, root=0)
+        return ngmesh.Distribute(comm)
+    error = comm.bcast(None, root=0)
+    if error is not None:
+        raise MPIError(f"rank 0 could not build the mesh: {error}")
+    return ngm.Mesh.Receive(comm)

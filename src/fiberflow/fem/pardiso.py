@@ -82,16 +82,12 @@ def available() -> bool:
     return _library() is not None
 
 
-def _is_upper_csr(M: sp.spmatrix) -> bool:
-    if M.format != "csr":
-        return False
+def _triangle(M: sp.csr_matrix) -> str | None:
+    """``"upper"`` or ``"lower"`` if the CSR matrix ``M`` holds only that triangle, else None."""
     rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
-    return bool(np.all(M.indices >= rows))
-
-
-def _is_lower_csr(M: sp.spmatrix) -> bool:
-    rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
-    return bool(np.all(M.indices <= rows))
+    if np.all(M.indices >= rows):
+        return "upper"
+    return "lower" if np.all(M.indices <= rows) else None
 
 
 class PardisoCholesky:
@@ -117,7 +113,8 @@ class PardisoCholesky:
             raise ValueError(f"PardisoCholesky needs a square matrix, got shape {M.shape}")
         self._lib, self.n, self.single = lib, int(M.shape[0]), bool(single)
         self._dtype = np.float32 if single else np.float64
-        U = M if _is_upper_csr(M) else sp.triu(M, format="csr")
+        upper = M.format == "csr" and _triangle(M) == "upper"
+        U = M if upper else sp.triu(M, format="csr")
         U.sum_duplicates()
         U.sort_indices()
         if np.any(np.diff(U.indptr) == 0):
@@ -204,7 +201,7 @@ def _inverse_class() -> type:
             self.free = np.nonzero(np.asarray(free, dtype=bool))[0]
             self.n = n
             # one copy at a time: memory is the limit. Symmetric storage keeps the lower triangle.
-            U = M.T.tocsr() if _is_lower_csr(M) else sp.triu(M, format="csr")
+            U = M.T.tocsr() if _triangle(M) == "lower" else sp.triu(M, format="csr")
             del M
             U = U[self.free]
             U = U[:, self.free]

@@ -469,23 +469,9 @@ class SqueezeFE:
             vol0 = np.asarray(Integrate(1.0, self.mesh, element_wise=True, order=4))
         finally:
             self.mesh.SetDeformation(self.disp)
-        nbad = int(np.count_nonzero(bad > 0))
         ratio = jmean / vol0
-        if self.comm is not None:
-            return self._check_mesh_parallel(step, bad, ratio)
-        if nbad or not np.all(np.isfinite(ratio)):
-            e = int(np.argmax(bad)) if nbad else int(np.argmin(ratio))
-            raise MeshDistortionError(
-                step,
-                f"{nbad} element(s) inverted or distorted: Jacobian determinant below "
-                f"{self.min_jacobian} (element {e}, mean det {ratio[e]:.3g}); reduce the step or "
-                "the compression",
-            )
-        return float(np.min(ratio))
-
-    def _check_mesh_parallel(self, step: int, bad: Array, ratio: Array) -> float:
-        """:meth:`check_mesh` over all ranks: every rank raises the same error, naming the worst
-        element of the first rank that has a bad one (local element number on that rank)."""
+        # under MPI every rank raises the same error, naming the worst element of the first
+        # rank that has a bad one (its local element number, prefixed by the rank)
         nbad = int(np.count_nonzero(bad > 0))
         ntot = int(_par.total(nbad, self.comm))
         msg = None
@@ -522,9 +508,6 @@ def _model(model, eta, beta):
 
 def _stats(A: Array, vol: Array, comm: Any | None = None) -> tuple[Array, Array, Array]:
     """Volume mean, elementwise min and max of the element orientations (over all ranks)."""
-    if comm is None:
-        mean = np.einsum("e,eij->ij", vol, A) / vol.sum()
-        return mean, A.min(axis=0), A.max(axis=0)
     s = _par.total(np.append(np.einsum("e,eij->ij", vol, A).ravel(), vol.sum()), comm)
     some = len(A) > 0
     amin = _par.minimum(A.min(axis=0) if some else None, comm)

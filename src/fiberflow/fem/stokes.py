@@ -139,7 +139,7 @@ class StokesSolver:
         self.W = L2(self.mesh, order=0, dim=36)
         self.visc = GridFunction(self.W)  # Mandel 6x6 per element, row-major
         self.up = GridFunction(self.X)
-        self.parallel = self.mesh.comm.size > 1  # a distributed mesh (MPI): see _parallel_*
+        self.parallel = self.mesh.comm.size > 1  # a distributed mesh (MPI)
         self.ndof = self.X.ndofglobal  # = X.ndof in serial runs
         if solver == "auto":
             solver = "direct" if self.ndof <= AUTO_DIRECT_MAX_DOFS else "iterative"
@@ -148,9 +148,11 @@ class StokesSolver:
         self.solver = solver
         self.tol, self.maxiter, self.rebuild_iterations = tol, maxiter, rebuild_iterations
         self.threads = threads
-        self.factor = _factor_kind(factor)
+        # ``factor=`` applies to serial runs; under MPI the blocks are gathered (masterinverse)
+        kind = _factor_kind(factor)
+        self.factor = self._block_inverse() if self.parallel else kind
         self._plates = plates
-        self._pre = None  # cached (Ainv, Minv) for the iterative solver
+        self._pre = self._Ainv = None  # cached preconditioner and its velocity factor
         self.factor_seconds = 0.0  # wall time of the last preconditioner build
         self.linear_iterations = 0  # Krylov iterations of all solves (1 per direct solve)
         self.factorizations = 0  # factorizations of all solves
@@ -201,11 +203,14 @@ class StokesSolver:
 
     @property
     def symmetric_viscosity(self) -> bool:
-        if self.parallel:
-            return self._parallel_symmetric_viscosity()
+        """Whether every element's Mandel viscosity is symmetric (over all ranks under MPI,
+        where rank 0 of a distributed mesh holds no elements)."""
         Vm = self.visc.vec.FV().NumPy().reshape(-1, 6, 6)
-        tol = 1e-12 * np.abs(Vm).max()
-        return bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
+        vmax = float(np.abs(Vm).max()) if len(Vm) else 0.0
+        comm = self.mesh.comm if self.parallel else None
+        tol = 1e-12 * (comm.Max(vmax) if comm else vmax)
+        ok = bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
+        return bool(comm.Min(float(ok)) > 0.5) if comm else ok
 
     # ----------------------------------------------------------------------------------- solve
     def set_plate_velocity(self, w: float) -> None:
@@ -261,12 +266,13 @@ class StokesSolver:
         """
         t0 = time.perf_counter()
         if self.parallel:
-            self._cumulate(r)
+            # consistent on all ranks: MinRes from the distributed (summed) residual of Apply
+            # stagnated at 1e-8 (slip IISO, second Picard solve); cumulated, it takes the serial
+            # run's iterations
+            r.Cumulate()
         with self._tasks():
-            if assemble and self.solver == "direct":
-                self.a.Assemble()
-            elif assemble and self.parallel:  # MinRes on the assembled distributed matrix
-                self.a.Assemble()
+            if assemble and (self.solver == "direct" or self.parallel):
+                self.a.Assemble()  # under MPI MinRes runs on the assembled distributed matrix
             elif assemble:  # the serial iterative path applies K block-wise (see _operator)
                 self.a_v.Assemble()
                 self.b.Assemble()
@@ -296,19 +302,20 @@ class StokesSolver:
     # ------------------------------------------------------------------------------- iterative
     def _preconditioner(self):
         """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space,
-        from the velocity block as last assembled."""
-        if self.parallel:
-            return self._parallel_preconditioner()
+        from the velocity block as last assembled (under MPI :meth:`correct` assembles only the
+        compound matrix, so the block is assembled here)."""
         self.invalidate_preconditioner()  # free the old factor before building the new one
         t0 = time.perf_counter()
+        if self.parallel:
+            self.a_v.Assemble()
         if self.factor == "pardiso":  # outside the TaskManager: MKL runs its own threads
             Ainv = pardiso.ngsolve_inverse(self.a_v.mat, ~self._dirichlet_mask())
         else:
             with self._tasks():
-                Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="sparsecholesky")
+                Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse=self.factor)
         with self._tasks():
             self.m_p.Assemble()
-            Minv = self.m_p.mat.Inverse(inverse="sparsecholesky")
+            Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
         self.factor_seconds = time.perf_counter() - t0
         E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
         self._Ainv = Ainv
@@ -350,7 +357,7 @@ class StokesSolver:
 
     def invalidate_preconditioner(self) -> None:
         """Drop the cached factorization (e.g. after a large change of the viscosity)."""
-        if hasattr(getattr(self, "_Ainv", None), "release"):
+        if hasattr(self._Ainv, "release"):
             self._Ainv.release()  # PARDISO memory is not Python's: free it now
         self._pre = self._Ainv = None
 
@@ -361,39 +368,17 @@ class StokesSolver:
         the same system as the serial one (also for a non-symmetric Newton tangent)."""
         return "masterinverse" if self.parallel else "umfpack"
 
-    def _parallel_preconditioner(self):
-        """:meth:`_preconditioner` on a distributed mesh: the same two blocks, each factored by
-        ``masterinverse`` (see :meth:`_direct_inverse`; ``factor=`` does not apply), so MinRes
-        takes the serial run's iterations."""
-        self.a_v.Assemble()
-        Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse="masterinverse")
-        self.m_p.Assemble()
-        Minv = self.m_p.mat.Inverse(inverse="masterinverse")
-        E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
-        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
-
-    @staticmethod
-    def _cumulate(r) -> None:
-        """Make the (distributed, after ``Apply``) right-hand side ``r`` consistent on all ranks.
-
-        Measured (slip IISO, iterative): MinRes started from the distributed vector stagnated at
-        a relative residual of 1e-8 (500 iterations, no convergence to 1e-10) on the second
-        Picard solve; from the cumulated one it converges in the serial run's iteration counts.
-        """
-        r.Cumulate()
+    def _block_inverse(self) -> str:
+        """NGSolve's sparse Cholesky for the preconditioner's blocks; under MPI
+        ``"masterinverse"`` (each block gathered to rank 0, see :meth:`_direct_inverse`), so
+        MinRes takes the serial run's iterations."""
+        return "masterinverse" if self.parallel else "sparsecholesky"
 
     def _finite(self, vec) -> bool:
         """No NaN/Inf in ``vec`` on any rank (a collective call under MPI)."""
         ok = bool(np.all(np.isfinite(vec.FV().NumPy())))
         return bool(self.mesh.comm.Min(float(ok)) > 0.5) if self.parallel else ok
 
-    def _parallel_symmetric_viscosity(self) -> bool:
-        """:attr:`symmetric_viscosity` over all ranks (rank 0 of a distributed mesh is empty)."""
-        Vm = self.visc.vec.FV().NumPy().reshape(-1, 6, 6)
-        comm = self.mesh.comm
-        tol = 1e-12 * comm.Max(float(np.abs(Vm).max()) if len(Vm) else 0.0)
-        ok = bool(np.allclose(Vm, np.swapaxes(Vm, 1, 2), rtol=1e-12, atol=tol))
-        return bool(comm.Min(float(ok)) > 0.5)
 
 
 def _factor_kind(factor: str) -> str:
