@@ -186,7 +186,9 @@ class StokesSolver:
             a_v += (
                 self.kappa * InnerProduct(CF((uu[0], uu[1])), CF((vv[0], vv[1]))) * ds(self._plates)
             )
-        self.a_v = BilinearForm(self.V, symmetric=True, symmetric_storage=True)
+        # lower triangle only in serial runs; under MPI ``masterinverse`` of a symmetric-storage
+        # matrix broke MinRes (500 iterations, no convergence) unless MKL was installed
+        self.a_v = BilinearForm(self.V, symmetric=True, symmetric_storage=not self.parallel)
         self.a_v += a_v
         self.b = BilinearForm(trialspace=self.V, testspace=self.Q)
         self.b += -div(uu) * qq * dx(bonus_intorder=BLOCK_BONUS_ORDER)
