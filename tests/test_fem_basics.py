@@ -128,3 +128,34 @@ def test_factor_choice_is_validated():
         squeeze_solver(cm, factor="lu")
     auto = squeeze_solver(cm, factor="auto").factor
     assert auto == ("pardiso" if pardiso.available() else "sparsecholesky")
+
+
+def test_full_height_layered_mesh_is_mirror_symmetric():
+    """The lower half of the layers uses the reflected prism split, so ``x3 -> h0 - x3`` maps the
+    mesh's tetrahedra onto themselves (exactly: the levels are the same linspace)."""
+    cm = cylinder_mesh(6.0, 30.0, 10.0, layers=4, symmetric=False)
+    m = cm.mesh
+    xyz = np.array([v.point for v in m.vertices])
+    key = {tuple(np.round(p, 9)): i for i, p in enumerate(xyz)}
+    image = np.array([key[tuple(np.round([p[0], p[1], 6.0 - p[2]], 9))] for p in xyz])
+    tets = {frozenset(v.nr for v in el.vertices) for el in m.Elements()}
+    assert {frozenset(image[list(t)]) for t in tets} == tets
+    # the unmirrored rule is not symmetric, so this check can fail
+    from fiberflow.fem.mesh import split_prisms
+
+    plain = {frozenset(t) for t in split_prisms(np.array([[0, 1, 2]]), 2, 3)}
+    mirror = {frozenset(int(i + 3 * (2 - 2 * (i // 3))) for i in t) for t in plain}
+    assert mirror != plain
+
+
+def test_full_height_run_equals_half_height():
+    """A symmetric squeeze on the mirror-symmetric full-height mesh equals the half-height run with
+    its symmetry plane: the discrete problem is symmetric, so its unique solution is, and only
+    round-off separates the two (1e-9 relative; the unmirrored split differed by 0.9 % at 7 %)."""
+    from fiberflow.fem.squeeze import paper_A0, simulate
+
+    kw = dict(bc="noslip", compression=0.05, n_steps=3, maxh=10.0, progress=False)
+    half = simulate(paper_A0(), "tensorial", layers=2, symmetric=True, **kw)
+    full = simulate(paper_A0(), "tensorial", layers=4, symmetric=False, **kw)
+    assert np.allclose(full.force, half.force, rtol=1e-9, atol=0)
+    assert np.allclose(full.axis_ratio, half.axis_ratio, rtol=1e-9, atol=0)

@@ -8,7 +8,9 @@ The sample is a cylinder of height ``h0`` and radius ``r0`` (mm). Two mesh kinds
   top vertex), which makes the split conforming for any triangulation (Dompierre et al. 1999,
   "How to subdivide pyramids, prisms and hexahedra into tetrahedra", IMR 8). This resolves the
   no-slip shear layers through the thin direction (docs/theory.md section 5: at least three elements
-  through the thickness) without refining in-plane.
+  through the thickness) without refining in-plane. Over the full height the layers below
+  mid-height use the reflected rule, so the mesh is the mirror image of itself about ``x3 = h0/2``
+  and a full-height run equals the symmetric half-height run (docs/numerics.md §9).
 * ``"occ"``: netgen's unstructured tetrahedral mesh of the OCC cylinder (isotropic ``maxh``).
 
 With ``symmetric=True`` only the upper half ``0 <= x3 <= h0/2`` is meshed and ``x3 = 0`` is the
@@ -96,18 +98,27 @@ def _disk_triangulation(r0: float, maxh: float, rim_maxh: float | None = None
     return pts, tris, ring[np.argsort(ang)]
 
 
-def split_prisms(tris: NDArray, layers: int, npl: int) -> NDArray:
+def _levels(k: int, npl: int, mirrored: int) -> tuple[int, int]:
+    """Vertex offsets (``lo``, ``hi``) of layer ``k``'s two levels as the split rule sees them:
+    swapped for the ``mirrored`` lowest layers, whose split is the reflection of the rule."""
+    lo, hi = k * npl, (k + 1) * npl
+    return (hi, lo) if k < mirrored else (lo, hi)
+
+
+def split_prisms(tris: NDArray, layers: int, npl: int, mirrored: int = 0) -> NDArray:
     """Split the prisms of an extruded triangulation into tetrahedra, conformingly.
 
     With the triangle's vertices sorted ``a < b < c`` the prism ``(a, b, c, a', b', c')`` becomes
     ``(a, b, c, a')``, ``(b, c, a', b')``, ``(c, a', b', c')``: every side quad ``(i, j, j', i')``
     with ``i < j`` is cut along ``j - i'``, a rule that depends only on the two vertex numbers.
+    The lowest ``mirrored`` layers swap the roles of their two levels (cut along ``j' - i``), the
+    mirror image of the rule; horizontal faces are whole triangles, so layers still conform.
     """
     t = np.sort(tris, axis=1)
     a, b, c = t[:, 0], t[:, 1], t[:, 2]
     tets = []
     for k in range(layers):
-        lo, hi = k * npl, (k + 1) * npl
+        lo, hi = _levels(k, npl, mirrored)
         tets.append(np.stack([a + lo, b + lo, c + lo, a + hi], axis=1))
         tets.append(np.stack([b + lo, c + lo, a + hi, b + hi], axis=1))
         tets.append(np.stack([c + lo, a + hi, b + hi, c + hi], axis=1))
@@ -138,15 +149,16 @@ def orient_faces(faces: NDArray, xyz: NDArray, outward: NDArray) -> NDArray:
     return out
 
 
-def side_faces(ring: NDArray, layers: int, npl: int) -> NDArray:
-    """Lateral quads of a ring split with the prism rule (diagonal ``j - i'`` for ``i < j``)."""
+def side_faces(ring: NDArray, layers: int, npl: int, mirrored: int = 0) -> NDArray:
+    """Lateral quads of a ring split with the prism rule of :func:`split_prisms` (diagonal
+    ``j - i'`` for ``i < j``, ``j' - i`` in the ``mirrored`` lowest layers)."""
     i0, i1 = ring, np.roll(ring, -1)
-    lo, hi = np.minimum(i0, i1), np.maximum(i0, i1)
+    i, j = np.minimum(i0, i1), np.maximum(i0, i1)
     out = []
     for k in range(layers):
-        a, b = lo + k * npl, hi + k * npl
-        out.append(np.stack([a, b, a + npl], axis=1))
-        out.append(np.stack([b, a + npl, b + npl], axis=1))
+        lo, hi = _levels(k, npl, mirrored)
+        out.append(np.stack([i + lo, j + lo, i + hi], axis=1))
+        out.append(np.stack([j + lo, i + hi, j + hi], axis=1))
     return np.concatenate(out)
 
 
@@ -167,14 +179,16 @@ def layered_prisms(pts: NDArray, tris: NDArray, sides: dict[str, tuple[NDArray, 
 
     Boundaries: ``bottom`` (``z = 0``), ``top`` (``z = h``) and one lateral region per entry of
     ``sides``: name -> (boundary ring in order, ``+1`` for an outer boundary, ``-1`` for a hole).
-    Returns the netgen mesh.
+    Unless ``bottom`` is the symmetry plane ``"mid"``, the lower half of the layers is split with
+    the reflected rule, so the mesh is symmetric about ``z = h/2``. Returns the netgen mesh.
     """
     import netgen.meshing as ngm
 
     npl = len(pts)
     z = np.linspace(0.0, h, layers + 1)
     xyz = np.concatenate([np.column_stack([pts, np.full(npl, zk)]) for zk in z])
-    tets = orient_tets(split_prisms(tris, layers, npl), xyz)
+    mirrored = 0 if bottom == "mid" else layers // 2
+    tets = orient_tets(split_prisms(tris, layers, npl, mirrored), xyz)
     m = ngm.Mesh(dim=3)
     m.AddPoints(np.ascontiguousarray(xyz))
     names = [bottom, "top", *sides]
@@ -188,7 +202,7 @@ def layered_prisms(pts: NDArray, tris: NDArray, sides: dict[str, tuple[NDArray, 
              orient_faces(tris + layers * npl, xyz, np.tile(ez, (len(tris), 1)))]  # fmt: skip
     for ring, sign in sides.values():  # lateral quads split with the same rule as the prisms
         n = sign * _edge_normals(pts, ring)
-        faces.append(orient_faces(side_faces(ring, layers, npl), xyz,
+        faces.append(orient_faces(side_faces(ring, layers, npl, mirrored), xyz,
                                   np.tile(np.concatenate([n, n]), (layers, 1))))  # fmt: skip
     for nr, f in enumerate(faces, start=1):
         m.AddElements(dim=2, index=nr, data=np.ascontiguousarray(f, dtype=np.int32), base=0)
