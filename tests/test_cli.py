@@ -271,3 +271,19 @@ def test_the_cli_does_not_inspect_simulate() -> None:
     for module in (fiberflow.cli, fiberflow.studies._fem):
         text = Path(module.__file__).read_text()
         assert "inspect.signature" not in text and "import inspect" not in text, module.__name__
+
+
+@pytest.mark.parametrize("command", [["reproduce", "--quick"], ["disk", "case.toml"], ["demo"]])
+def test_serial_commands_refuse_an_mpi_launch(command, monkeypatch, capsys, tmp_path):
+    """Under ``mpirun -np 3`` every rank would run a serial command in full: refused with exit 2,
+    reported once (rank 0), before anything runs or is written."""
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "3")
+    monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "0")
+    monkeypatch.chdir(tmp_path)
+    assert main(command) == 2
+    err = capsys.readouterr().err
+    assert f"'fiberflow {command[0]}' runs serially" in err and "3 MPI ranks" in err
+    assert not any(tmp_path.iterdir())
+    monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "2")
+    assert main(command) == 2
+    assert capsys.readouterr().err == ""

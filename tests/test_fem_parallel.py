@@ -351,3 +351,9 @@ def test_serial_resume_refuses_per_rank_checkpoints(tmp_path):
     with pytest.raises(ValueError, match="per-rank checkpoints of an MPI run"):
         simulate(paper_A0(), "tensorial", bc="slip", maxh=15.0, n_steps=1, compression=0.01,
                  out=tmp_path, resume=True, progress=False)  # fmt: skip
+
+
+def test_launcher_rank_reads_the_launchers_variables():
+    assert par.launcher_rank({}) == 0
+    assert par.launcher_rank({"PMI_RANK": "2"}) == 2
+    assert par.launcher_rank({"OMPI_COMM_WORLD_RANK": "5"}) == 5

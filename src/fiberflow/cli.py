@@ -739,6 +739,30 @@ def _sigterm_as_interrupt() -> None:
         signal.signal(signal.SIGTERM, handler)
 
 
+#: The sub-commands that run under ``mpirun -np N`` (distributed mesh and solver).
+MPI_COMMANDS = ("squeeze",)
+
+
+def _serial_only(command: str) -> int | None:
+    """Refuse a serial sub-command started by an MPI launcher with more than one rank: every rank
+    would run it in full and write the same files. Returns the exit code, or ``None`` to go on."""
+    from fiberflow.fem.parallel import MPIError, launcher_rank, launcher_size
+
+    try:
+        n = launcher_size()
+    except MPIError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    if n <= 1 or command in MPI_COMMANDS:
+        return None
+    if launcher_rank() == 0:
+        _err(f"'fiberflow {command}' runs serially; it was started with {n} MPI ranks, each of "
+             f"which would run all of it. Only 'fiberflow squeeze' runs under mpirun (the disk, "
+             f"the studies and converge have no distributed mesh or solver); start "
+             f"'fiberflow {command}' without mpirun")  # fmt: skip
+    return EXIT_USAGE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fiberflow`` console script; returns the exit code."""
     if argv is None:
@@ -749,6 +773,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
+    refusal = _serial_only(args.command)
+    if refusal is not None:
+        return refusal
     try:
         return int(args.func(args))
     except KeyboardInterrupt:

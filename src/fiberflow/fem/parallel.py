@@ -69,6 +69,8 @@ __all__ = [
 Array = NDArray[np.float64]
 #: Environment variables in which MPI launchers give the number of ranks.
 SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MV2_COMM_WORLD_SIZE")
+#: ... and this process's rank.
+RANK_VARIABLES = ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "MV2_COMM_WORLD_RANK")
 #: Fewest ranks of a distributed run: netgen leaves rank 0 without elements.
 MIN_RANKS = 3
 #: Most ranks under an MPI library with 4-byte request handles (MPICH ABI): with 3 ranks every
@@ -93,6 +95,16 @@ def launcher_size(environ: Mapping[str, str] | None = None) -> int:
             except ValueError:
                 raise MPIError(f"{name}={value!r} is not a number of ranks") from None
     return 1
+
+
+def launcher_rank(environ: Mapping[str, str] | None = None) -> int:
+    """This process's rank as the MPI launcher announced it in ``environ``, else 0."""
+    env = os.environ if environ is None else environ
+    for name in RANK_VARIABLES:
+        value = env.get(name, "").strip()
+        if value.isdigit():
+            return int(value)
+    return 0
 
 
 @functools.cache
