@@ -44,3 +44,21 @@ def test_friction_must_be_non_negative():
 
     with pytest.raises(CaseError, match="plate_friction"):
         force(bc="friction", plate_friction=-1.0)
+
+
+@pytest.mark.parametrize("friction", [1e-6, 1e-12])
+def test_lubricated_force_to_solver_precision(friction):
+    """Slip plates carry the homogeneous elongation exactly (linear velocities are in the
+    isoparametric P2 space), so the force is ``3 eta (V/h) A`` with ``A`` the discrete plate
+    area (the initial volume over ``h0``, both on the curved mesh), times the bias of the slip
+    regularization ``kappa = friction * eta / (h0/2)``: its dissipation ``kappa u_r^2`` on the
+    plate against the elongation's gives ``friction (R/h0)^2 / 6`` (4.2e-6 at the default 1e-6).
+    Measured beyond that bias: -3.4e-10 at 1e-6 (its next order), 2e-15 at 1e-12 (round-off);
+    tolerance 1e-9."""
+    from fiberflow.verify import lubricated_force
+
+    r = simulate(np.eye(3) / 3, **RUN, bc="slip", friction=friction)
+    area = r.volume[0] / H0
+    lub = lubricated_force(ETA, R0, H0, 1.0) * area / (np.pi * R0**2)
+    bias = friction * (R0 / H0) ** 2 / 6
+    assert r.force[0] / lub - 1 == pytest.approx(bias, abs=1e-9)
