@@ -135,3 +135,50 @@ def test_every_registered_study_has_a_module() -> None:
     # the paper's figures; the extra studies (closures, cavity, ...) run in the default mode
     assert paper == ["fig2", "lubricated", "noslip", "fig8", "appendix", "fig4", "fig5", "fig6"]
     assert all(s.extra for s in registry.STUDIES if s.name not in paper)
+
+
+def _fe_outcomes() -> list[StudyOutcome]:
+    """A study with an FE claim that holds within its error bar, one unconverged, one with no
+    error bar (quick mode); the sequences are f0 + c h^2 at h = 1, sqrt 2, 2 (estimate f0, error
+    bar 1.25 |c|: tests/test_errorbars.py) and a non-monotone one."""
+    from fiberflow.studies._errorbars import Check, fe_claim
+
+    h = [1.0, 2**0.5, 2.0]
+    held = fe_claim("fe-good", "Fig. 6", "ratio > 1", [{"ratio": 1.0 + 0.01 * x**2} for x in h],
+                    h, "> 1", [Check("ratio", ">", 0.9)], floor=1e-12)  # fmt: skip
+    wobbly = fe_claim("fe-wobbly", "Fig. 5", "ratio > 1", [{"ratio": v} for v in (1.4, 1.7, 1.5)],
+                      h, "> 1", [Check("ratio", ">", 1.0)], floor=1e-12)  # fmt: skip
+    single = fe_claim("fe-quick", "Fig. 4", "ratio > 1", [{"ratio": 1.3}], h[:1], "> 1",
+                      [Check("ratio", ">", 1.0)], floor=1e-12)  # fmt: skip
+    res = StudyResult(claims=[held, wobbly, single])
+    return [StudyOutcome("fe", "FE", "Fig. 6", "failed", 0.1, res)]
+
+
+def test_report_states_fe_error_bars_and_unconverged(tmp_path: Path) -> None:
+    outcomes = _fe_outcomes()
+    write_report(outcomes, tmp_path, {"mode": "test"})
+    md, html = (tmp_path / "report.md").read_text(), (tmp_path / "report.html").read_text()
+    for text in (md, html):
+        assert "Finite-element error bars" in text
+        assert "estimate 1 +- 0.0125, order 2.00" in text  # f0 = 1, 1.25 c = 0.0125
+        assert "NOT CONVERGED: oscillatory or non-monotone sequence" in text
+        assert "UNCONVERGED" in text and "1.3 (no error bar)" in text
+    assert "| fe-good | ratio | 1.01 | 1 | 0.0125 | 2.00 | yes | yes |" in md
+    data = json.loads((tmp_path / "claims.json").read_text())
+    assert data["verdict"] == "unconverged" == verdict(outcomes)
+    assert data["studies"][0]["status"] == "unconverged"
+    claims = {c["name"]: c for c in data["studies"][0]["claims"]}
+    assert [claims[n]["status"] for n in ("fe-good", "fe-wobbly", "fe-quick")] == [
+        "held", "unconverged", "held"]  # fmt: skip
+    bar = claims["fe-good"]["error_bars"]["ratio"]
+    assert set(bar) == {"value", "estimate", "error", "order", "converged", "reason", "h",
+                        "values"}  # fmt: skip
+    assert bar["estimate"] == pytest.approx(1.0) and bar["error"] == pytest.approx(0.0125)
+    assert claims["fe-quick"]["error_bars"]["ratio"]["estimate"] is None
+    assert claims["fe-wobbly"]["held"] is False
+
+
+def test_verdict_ranks_failed_before_unconverged() -> None:
+    fe = _fe_outcomes()[0]
+    failed = StudyOutcome("b", "B", "r", "failed", 0.0, StudyResult(claims=[_claim("x", False)]))
+    assert verdict([fe, failed]) == "failed" and verdict([fe]) == "unconverged"

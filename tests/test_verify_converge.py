@@ -44,6 +44,15 @@ def test_levels_refine_by_the_ratio():
         mesh_levels(parse_case(CASE), levels=2)
 
 
+def test_levels_coarsen_from_the_finest():
+    lv = mesh_levels(parse_case(CASE.replace("layers = 1", "layers = 3")), levels=3, ratio=2.0,
+                     finest=True)  # fmt: skip
+    assert [m["maxh"] for m in lv] == [80.0, 40.0, 20.0]  # coarsest first, the case's last
+    assert [m["layers"] for m in lv] == [1, 2, 3]  # 3/4 and 3/2 rounded up
+    height = 3.0  # half of the default 6 mm (symmetric)
+    assert lv[-1]["h"] == pytest.approx((20.0**2 * height / 3) ** (1 / 3))
+
+
 def test_converge_writes_the_named_quantities_and_reuses_runs(tmp_path):
     study = converge(parse_case(CASE), tmp_path, levels=3, time_levels=3)
     data = json.loads((tmp_path / "convergence.json").read_text())

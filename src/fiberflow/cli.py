@@ -85,9 +85,12 @@ def _claims_table(outcomes: list) -> Any:
     table = Table(title="Claims of the paper")
     for col in ("study", "claim", "paper", "held"):
         table.add_column(col)
+    from fiberflow.report import claim_word
+
+    colour = {"held": "green", "failed": "red"}
     for o in outcomes:
         for c in o.claims:
-            held = "[green]yes[/]" if c.held else "[red]NO (failed)[/]"
+            held = f"[{colour.get(c.verdict, 'magenta')}]{claim_word(c)}[/]"
             table.add_row(o.name, f"{c.name}: {c.statement}", c.reference, held)
         if o.status == "errored":
             err = o.error or ""
@@ -166,6 +169,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     meta = report.default_meta(mode + (", INTERRUPTED" if interrupted else ""), wall)
     files = report.write_report(outcomes, out, meta)
     con.print(_claims_table(outcomes))
+    if fe_rows := report.fe_rows(outcomes):
+        con.print(_table("FE error bars (Richardson estimate, GCI with Fs = 1.25)",
+                         report.FE_HEADER, fe_rows))  # fmt: skip
     for f in files:
         con.print(f"wrote {f}")
     con.print(f"wall time {wall:.1f} s ({mode}), verdict: {report.verdict(outcomes)}")

@@ -7,7 +7,10 @@
 * ``claims.json``: the same claims, machine-readable.
 
 A claim that failed is listed as FAILED; a study that crashed is listed as ERRORED with its
-traceback. Nothing is dropped.
+traceback. Nothing is dropped. Finite-element claims carry an error bar per number
+(:mod:`fiberflow.studies._errorbars`): the report states value, Richardson estimate, GCI error
+bar and observed order, lists a claim whose tested number is not converged as UNCONVERGED and
+one whose error bar straddles its threshold as UNDECIDED, never as held.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from fiberflow.studies import _errorbars as _eb
 from fiberflow.studies.base import (
     ERRORED,
     FAILED,
@@ -31,15 +35,65 @@ from fiberflow.studies.base import (
     write_text,
 )
 
-__all__ = ["StudyOutcome", "write_report", "render_markdown", "render_html", "verdict"]
+__all__ = ["StudyOutcome", "write_report", "render_markdown", "render_html", "verdict",
+           "study_status", "claim_word", "error_bar_text", "fe_rows", "FE_HEADER", "UNCONVERGED",
+           "UNDECIDED"]  # fmt: skip
+
+#: Run and study statuses beyond ok/failed/errored: a claim not held because a tested FE number
+#: is not converged, or because its error bar straddles the threshold.
+UNCONVERGED, UNDECIDED = _eb.UNCONVERGED, _eb.UNDECIDED
+_RANK = (ERRORED, FAILED, UNCONVERGED, UNDECIDED)
+
+
+def study_status(o: StudyOutcome) -> str:
+    """The study's status: ``errored``; else the worst of its claims (``failed`` before
+    ``unconverged`` before ``undecided``); ``ok`` when all held."""
+    if o.status == ERRORED:
+        return ERRORED
+    words = {c.verdict for c in o.claims}
+    for status in _RANK[1:]:
+        if status in words:
+            return status
+    return o.status
+
 
 def verdict(outcomes: Sequence[StudyOutcome]) -> str:
-    """``ok`` if every study ran and every claim held, else ``failed`` or ``errored``."""
-    if any(o.status == ERRORED for o in outcomes):
-        return ERRORED
-    if any(o.status == FAILED for o in outcomes):
-        return FAILED
-    return OK
+    """``ok`` if every study ran and every claim held, else the worst study status:
+    ``errored``, ``failed``, ``unconverged``, ``undecided``."""
+    statuses = {study_status(o) for o in outcomes}
+    return next((s for s in _RANK if s in statuses), OK)
+
+
+def claim_word(c: Claim) -> str:
+    """``yes``, ``NO (failed)``, ``UNCONVERGED`` or ``UNDECIDED``."""
+    return {_eb.HELD: "yes", FAILED: "NO (failed)", UNCONVERGED: "UNCONVERGED",
+            UNDECIDED: "UNDECIDED (error bar straddles the threshold)"}.get(
+                c.verdict, c.verdict.upper())  # fmt: skip
+
+
+def _order(p: Any) -> str:
+    """Observed order(s) to 2 decimals, ``-`` where undefined."""
+    if p is None:
+        return "-"
+    if isinstance(p, list | tuple):
+        return "[" + ", ".join(_order(x) for x in p) + "]"
+    return f"{p:.2f}"
+
+
+def _bar(b: dict[str, Any]) -> str:
+    if b.get("estimate") is None:
+        return f"{_fmt(b['value'])} (no error bar)"
+    if not b["converged"]:
+        return (f"{_fmt(b['value'])} (NOT CONVERGED: {b['reason']}; estimate "
+                f"{_fmt(b['estimate'])} +- {_fmt(b['error'])})")  # fmt: skip
+    order = "" if b["order"] is None else f", order {_order(b['order'])}"
+    return f"{_fmt(b['value'])} (estimate {_fmt(b['estimate'])} +- {_fmt(b['error'])}{order})"
+
+
+def error_bar_text(c: Claim, label: str) -> str:
+    """``value (estimate E +- error, order p)`` of one FE number; the plain value otherwise."""
+    bars = c.error_bars or {}
+    return _bar(bars[label]) if label in bars else _fmt(c.numbers[label])
 
 
 def _fmt(v: Any) -> str:
@@ -56,7 +110,7 @@ def _cell(text: str) -> str:
 
 
 def _numbers(c: Claim) -> str:
-    return "; ".join(f"{k} = {_fmt(v)}" for k, v in c.numbers.items())
+    return "; ".join(f"{k} = {error_bar_text(c, k)}" for k in c.numbers)
 
 
 def _rel(path: Path, root: Path) -> str:
@@ -68,6 +122,25 @@ def _rel(path: Path, root: Path) -> str:
 
 def _status_word(status: str) -> str:
     return {OK: "OK", FAILED: "FAILED", ERRORED: "ERRORED"}.get(status, status.upper())
+
+
+def fe_rows(outcomes: Sequence[StudyOutcome]) -> list[list[str]]:
+    """claim, number, value, estimate, error bar, order, converged, status: one row per FE
+    number."""
+    rows = []
+    for o in outcomes:
+        for c in o.claims:
+            for k, b in (c.error_bars or {}).items():
+                conv = {True: "yes", False: f"NO: {b['reason']}", None: "no error bar"}[
+                    b["converged"]]  # fmt: skip
+                rows.append([c.name, k, _fmt(b["value"]), _fmt(b["estimate"]),
+                             _fmt(b["error"]), _order(b["order"]), conv,
+                             claim_word(c)])  # fmt: skip
+    return rows
+
+
+FE_HEADER = ("claim", "number", "value (paper mesh)", "estimate (Richardson)", "error bar (GCI)",
+              "order", "converged", "status")  # fmt: skip
 
 
 def _header(meta: dict[str, Any]) -> list[str]:
@@ -87,11 +160,18 @@ def render_markdown(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str,
     ]
     for o in outcomes:
         for c in o.claims:
-            word = "yes" if c.held else "**NO (failed)**"
+            word = "yes" if c.verdict == _eb.HELD else f"**{claim_word(c)}**"
             cells = [f"{c.name}: {c.statement}", c.reference, word, _numbers(c), c.tolerance]
             lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
         if o.status == ERRORED:
             lines.append(f"| study {o.name} | {o.reference} | **ERRORED** | {_cell(o.error)} | |")
+    rows = fe_rows(outcomes)
+    if rows:
+        lines += ["", "## Finite-element error bars", "",
+                  "Each FE number on the paper's mesh and two coarser ones (ratio sqrt 2): "
+                  "Richardson estimate, GCI error bar (Fs = 1.25), observed order.", "",
+                  "| " + " | ".join(FE_HEADER) + " |", "|---" * len(FE_HEADER) + "|"]
+        lines += ["| " + " | ".join(_cell(x) for x in r) + " |" for r in rows]
     lines += ["", "## Studies", ""]
     for o in outcomes:
         lines += _md_study(o, out)
@@ -102,7 +182,7 @@ def _md_study(o: StudyOutcome, out: Path) -> list[str]:
     lines = [
         f"### {o.name}: {o.title}",
         "",
-        f"Paper: {o.reference}. Status: **{_status_word(o.status)}** ({o.wall_s:.1f} s).",
+        f"Paper: {o.reference}. Status: **{_status_word(study_status(o))}** ({o.wall_s:.1f} s).",
         "",
     ]
     if o.error:
@@ -125,6 +205,7 @@ body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0
 table{border-collapse:collapse;width:100%;font-size:0.9em}
 td,th{border:1px solid #ccc;padding:4px 6px;vertical-align:top;text-align:left}
 .ok{background:#e6f4e6}.failed{background:#fde2e2}.errored{background:#fff1cc}
+.unconverged,.undecided{background:#e8e0f8}
 pre{background:#f6f6f6;padding:8px;overflow-x:auto;font-size:0.8em}
 img{max-width:100%;border:1px solid #ddd}
 """
@@ -154,7 +235,8 @@ def render_html(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str, Any
     ]
     for o in outcomes:
         for c in o.claims:
-            cls, word = (OK, "yes") if c.held else (FAILED, "NO (failed)")
+            cls = OK if c.verdict == _eb.HELD else c.verdict
+            word = claim_word(c)
             parts.append(
                 f"<tr class='{cls}'><td><b>{_esc(c.name)}</b>: {_esc(c.statement)}</td>"
                 f"<td>{_esc(c.reference)}</td><td>{word}</td><td>{_esc(_numbers(c))}</td>"
@@ -165,7 +247,16 @@ def render_html(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str, Any
                 f"<tr class='errored'><td>study {_esc(o.name)}</td><td>{_esc(o.reference)}</td>"
                 f"<td>ERRORED</td><td>{_esc(o.error)}</td><td></td></tr>"
             )
-    parts.append("</table><h2>Studies</h2>")
+    parts.append("</table>")
+    rows = fe_rows(outcomes)
+    if rows:
+        parts += ["<h2>Finite-element error bars</h2><p>Each FE number on the paper's mesh and "
+                  "two coarser ones (ratio sqrt 2): Richardson estimate, GCI error bar "
+                  "(Fs = 1.25), observed order.</p><table><tr>"
+                  + "".join(f"<th>{_esc(h)}</th>" for h in FE_HEADER) + "</tr>"]
+        parts += ["<tr>" + "".join(f"<td>{_esc(x)}</td>" for x in r) + "</tr>" for r in rows]
+        parts.append("</table>")
+    parts.append("<h2>Studies</h2>")
     for o in outcomes:
         parts += _html_study(o, out)
     parts.append("</body></html>")
@@ -175,8 +266,8 @@ def render_html(outcomes: Sequence[StudyOutcome], out: Path, meta: dict[str, Any
 def _html_study(o: StudyOutcome, out: Path) -> list[str]:
     parts = [
         f"<h3 id='{_esc(o.name)}'>{_esc(o.name)}: {_esc(o.title)}</h3>",
-        f"<p>Paper: {_esc(o.reference)}. Status: <b class='{o.status}'>"
-        f"{_status_word(o.status)}</b> ({o.wall_s:.1f} s).</p>",
+        f"<p>Paper: {_esc(o.reference)}. Status: <b class='{study_status(o)}'>"
+        f"{_status_word(study_status(o))}</b> ({o.wall_s:.1f} s).</p>",
     ]
     if o.error:
         parts += [f"<p>Error: {_esc(o.error)}</p>", f"<pre>{_esc(o.traceback or '')}</pre>"]
@@ -218,7 +309,7 @@ def claims_json(outcomes: Sequence[StudyOutcome], meta: dict[str, Any]) -> dict[
                 "name": o.name,
                 "title": o.title,
                 "reference": o.reference,
-                "status": o.status,
+                "status": study_status(o),
                 "wall_s": o.wall_s,
                 "error": o.error,
                 "traceback": o.traceback,

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from fiberflow.studies import _fem
+from fiberflow.studies._errorbars import NO_ERROR_BAR, Check, fe_claim
 from fiberflow.studies._plot import pyplot
 from fiberflow.studies.base import Claim, StudyResult, level, save_figure, write_csv
 
@@ -15,8 +17,6 @@ from fiberflow.studies.base import Claim, StudyResult, level, save_figure, write
 #: hence looser.
 CIRCULAR_TOL = {"slip": 1e-3, "noslip": 1e-2}
 ELLIPTIC_MIN = {"slip": 0.05, "noslip": 0.02}
-#: Verification tolerances (volume drift, FE vs closed form) by resolution level.
-VERIFY_TOL = {"tiny": 5e-2, "quick": 1e-2, "full": 2e-3}
 #: Verification tolerances (volume drift, FE vs closed form) by resolution level.
 VERIFY_TOL = {"tiny": 5e-2, "quick": 1e-2, "full": 2e-3}
 
@@ -59,82 +59,106 @@ def _csv(res: dict[str, dict], path: Path) -> Path:
 
 
 def contour_study(out: Path, quick: bool, bc: str, fig: str) -> StudyResult:
-    """Run (or reuse) the IISO and tensorial FE cases with ``bc``; plot and check the contours."""
+    """Run (or reuse) the IISO and tensorial FE cases with ``bc`` on their mesh levels
+    (:func:`fiberflow.studies._fem.run_levels`); plot and check the contours with error bars."""
     root = Path(out).parent
     cases = {m: _fem.case_for(m, bc, quick) for m in ("iiso", "tensorial")}
-    res, errors = _fem.run_cases(root, cases)
+    levels, hs, errors = _fem.run_levels(root, cases, _fem.error_levels(quick))
+    res = {m: lv[0] for m, lv in levels.items()}
     label = {"slip": "lubricated", "noslip": "non-lubricated"}[bc]
     notes = [
         f"{m}: maxh {c.maxh} mm, {c.layers} layers, {c.n_steps} steps, "
         f"{100 * c.compression:.0f} % compression"
         for m, c in cases.items()
-    ]
+    ] + [level_note(cases, quick)]
     if not res:
         return StudyResult(notes=notes, errors=errors)
     data = [_csv(res, Path(out) / f"{fig}_semi_axes.csv")]
     figures = _plot(res, f"Fig. {fig[3:]}: {label} squeeze, midplane contour", Path(out) / fig)
     for m in res:
         data += _fem.vtk_files(root, cases[m])
-    return StudyResult(
-        data=data, figures=figures, claims=_claims(res, bc, fig, quick), notes=notes, errors=errors
-    )
+    claims = _claims(levels, hs, bc, fig, quick)
+    return StudyResult(data=data, figures=figures, claims=claims, notes=notes, errors=errors)
 
 
-def _claims(res: dict[str, dict], bc: str, fig: str, quick: bool) -> list[Claim]:
+def level_note(cases: dict, quick: bool) -> str:
+    """The report's note on the mesh levels behind the error bars (or their absence)."""
+    if _fem.error_levels(quick) < 3:
+        return f"FE numbers carry no error bar: {NO_ERROR_BAR}."
+    case = next(iter(cases.values()))
+    lv = ", ".join(f"maxh {c.maxh:.3g} mm / {c.layers} layers (h = {h:.3g} mm)"
+                   for c, h in _fem.case_levels(case))  # fmt: skip
+    return (f"Error bars: each run also on two coarser meshes (ratio sqrt 2); levels {lv}; "
+            "GCI with Fs = 1.25 (Roache 1998), Richardson estimate, non-monotone or order "
+            "outside (0.5, 6) flagged unconverged.")
+
+
+def _iiso_numbers(r: dict) -> dict[str, float]:
+    return {"max |aspect - 1| (IISO)": float(np.max(np.abs(_fem.aspect(r) - 1.0)))}
+
+
+def _tensorial_numbers(r: dict) -> dict[str, float]:
+    return {"final aspect - 1 (tensorial)": float(_fem.aspect(r)[-1] - 1.0)}
+
+
+def _volume_numbers(runs: dict[str, dict]) -> dict[str, float]:
+    vols = [_fem.series(r, "volume") for r in runs.values() if "volume" in r]
+    return {"max |V/V0 - 1|": max(float(np.max(np.abs(v / v[0] - 1.0))) for v in vols)}
+
+
+def _common(levels: dict[str, list[dict]], hs: dict[str, list[float]]) -> tuple[list, list]:
+    """Per level, the runs of every model; the levels all models have."""
+    n = min(len(lv) for lv in levels.values())
+    h = next(hs[m] for m in levels if len(levels[m]) >= n)[:n]
+    return [{m: lv[k] for m, lv in levels.items()} for k in range(n)], h
+
+
+def _claims(
+    levels: dict[str, list[dict]], hs: dict[str, list[float]], bc: str, fig: str, quick: bool
+) -> list[Claim]:
     label = {"slip": "lubricated", "noslip": "non-lubricated"}[bc]
     ref = f"Sec. 4.2, Fig. {fig[3:]}"
+    floor = _fem.NL_TOL[bc]
     claims = []
-    if "iiso" in res:
-        dev = float(np.max(np.abs(_fem.aspect(res["iiso"]) - 1.0)))
-        final = float(_fem.series(res["iiso"], "compression")[-1])
-        claims.append(
-            Claim(
-                f"fe-{bc}-iiso-circular",
-                ref,
-                f"IISO keeps the sample circular in {label} squeeze (FE)",
-                {"max |aspect - 1| (IISO)": dev, "final compression": final},
-                f"<= {CIRCULAR_TOL[bc]:g}",
-                dev <= CIRCULAR_TOL[bc],
-            )
-        )
-    if "tensorial" in res:
-        ell = float(_fem.aspect(res["tensorial"])[-1] - 1.0)
-        final = float(_fem.series(res["tensorial"], "compression")[-1])
-        claims.append(
-            Claim(
-                f"fe-{bc}-tensorial-elliptic",
-                ref,
-                f"The tensorial model deforms the sample elliptically in {label} squeeze (FE)",
-                {"final aspect - 1 (tensorial)": ell, "final compression": final},
-                f">= {ELLIPTIC_MIN[bc]:g}",
-                ell >= ELLIPTIC_MIN[bc],
-            )
-        )
+    if "iiso" in levels:
+        lv = levels["iiso"]
+        final = float(_fem.series(lv[0], "compression")[-1])
+        claims.append(fe_claim(
+            f"fe-{bc}-iiso-circular", ref,
+            f"IISO keeps the sample circular in {label} squeeze (FE)",
+            [_iiso_numbers(r) for r in lv], hs["iiso"], f"<= {CIRCULAR_TOL[bc]:g}",
+            [Check("max |aspect - 1| (IISO)", "<=", CIRCULAR_TOL[bc])], floor=floor,
+            fixed={"final compression": final},
+        ))  # fmt: skip
+    if "tensorial" in levels:
+        lv = levels["tensorial"]
+        final = float(_fem.series(lv[0], "compression")[-1])
+        claims.append(fe_claim(
+            f"fe-{bc}-tensorial-elliptic", ref,
+            f"The tensorial model deforms the sample elliptically in {label} squeeze (FE)",
+            [_tensorial_numbers(r) for r in lv], hs["tensorial"], f">= {ELLIPTIC_MIN[bc]:g}",
+            [Check("final aspect - 1 (tensorial)", ">=", ELLIPTIC_MIN[bc])], floor=floor,
+            fixed={"final compression": final},
+        ))  # fmt: skip
     tol = VERIFY_TOL[level(quick)]
-    vols = [_fem.series(r, "volume") for r in res.values() if "volume" in r]
-    if vols:
-        drift = max(float(np.max(np.abs(v / v[0] - 1.0))) for v in vols)
-        claims.append(
-            Claim(
-                f"fe-{bc}-volume",
-                "Sec. 4.2 (incompressible flow; verification)",
-                "The FE runs conserve the sample volume",
-                {"max |V/V0 - 1|": drift, "runs": sorted(res)},
-                f"<= {tol:g} at this resolution",
-                drift <= tol,
-            )
-        )
+    per_level, h = _common(levels, hs)
+    if any("volume" in r for r in per_level[0].values()):
+        claims.append(fe_claim(
+            f"fe-{bc}-volume", "Sec. 4.2 (incompressible flow; verification)",
+            "The FE runs conserve the sample volume", [_volume_numbers(r) for r in per_level],
+            h, f"<= {tol:g} at this resolution", [Check("max |V/V0 - 1|", "<=", tol)],
+            floor=floor, fixed={"runs": sorted(levels)},
+        ))  # fmt: skip
     if bc == "slip":
-        claims.append(_verify_against_analytic(res, tol))
+        claims.append(_verify_against_analytic(per_level, h, tol, floor))
     return claims
 
 
-def _verify_against_analytic(res: dict[str, dict], tol: float) -> Claim:
-    """Lubricated squeeze, homogeneous A: the FE must reproduce the closed form (docs/theory.md
-    section 5)."""
+def _analytic_numbers(res: dict[str, dict]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """FE numbers (estimated) and closed-form numbers (fixed) of the slip verification."""
     from fiberflow.analytic.lubricated import squeeze
 
-    numbers, worst = {}, 0.0
+    numbers, fixed = {}, {}
     for m, r in res.items():
         c = _fem.series(r, "compression")
         ref = squeeze(_fem.paper_A0(), m, beta=_fem.BETA, eta=_fem.ETA, compression=c[1:])
@@ -143,13 +167,22 @@ def _verify_against_analytic(res: dict[str, dict], tol: float) -> Claim:
         dev = float(np.max(np.abs(fe - ex) / ex.max(axis=-1, keepdims=True)))
         numbers[f"{m}: max rel. semi-axis deviation FE vs closed form"] = dev
         numbers[f"{m}: final semi-axes FE"] = [float(x) for x in fe[-1]]
-        numbers[f"{m}: final semi-axes closed form"] = [float(x) for x in ex[-1]]
-        worst = max(worst, dev)
-    return Claim(
+        fixed[f"{m}: final semi-axes closed form"] = [float(x) for x in ex[-1]]
+    return numbers, fixed
+
+
+def _verify_against_analytic(
+    per_level: list[dict[str, dict]], h: list[float], tol: float, floor: float
+) -> Claim:
+    """Lubricated squeeze, homogeneous A: the FE must reproduce the closed form (docs/theory.md
+    section 5)."""
+    got = [_analytic_numbers(res) for res in per_level]
+    checks = [Check(f"{m}: max rel. semi-axis deviation FE vs closed form", "<=", tol)
+             for m in per_level[0]]  # fmt: skip
+    return fe_claim(
         "fe-slip-matches-analytic",
         "Sec. 4.2 / 4.1 (verification, docs/theory.md section 5)",
         "Lubricated FE reproduces the closed-form homogeneous solution, both models",
-        numbers,
-        f"<= {tol:g} at this resolution",
-        worst <= tol,
+        [n for n, _ in got], h, f"<= {tol:g} at this resolution", checks, floor=floor,
+        fixed=got[0][1],
     )

@@ -5,13 +5,18 @@ IISO and the tensorial model: a 6 mm x 60 mm cylinder, ``A0 = diag(0.81, 0.19, 0
 ``pi/4`` about ``e3``, Folgar-Tucker ``xi = 1``, ``C_I = 0.01``, IBOF, ``R_s = 100``. Each run lives
 in ``<reproduce out>/fem/<case>/`` and is reused by the other studies of the same reproduction (and
 by a later ``--resume``) when its settings match.
+
+Error bars: in the default mode each run also runs on two coarser meshes
+(:func:`case_levels`, ratio ``sqrt(2)`` in ``maxh`` and in the layers, about +50 % cost) in
+``fem/<case>_L1/`` and ``fem/<case>_L2/``; :func:`run_levels` returns the results per level for
+the claims of :mod:`fiberflow.studies._errorbars`.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,11 +41,13 @@ class FemCase:
     maxh: float
     n_steps: int
     layers: int | None = None
+    mesh_level: int = 0
+    """0: the paper's mesh; ``k > 0``: coarsened by ``LEVEL_RATIO^k`` (:func:`case_levels`)."""
 
     @property
     def name(self) -> str:
-        """Folder name, e.g. ``slip_iiso``."""
-        return f"{self.bc}_{self.model}"
+        """Folder name, e.g. ``slip_iiso`` (``slip_iiso_L1`` for a coarser level)."""
+        return f"{self.bc}_{self.model}" + (f"_L{self.mesh_level}" if self.mesh_level else "")
 
 
 #: (bc, level) -> (compression, maxh, n_steps, layers). Slip with homogeneous A has a homogeneous
@@ -57,6 +64,14 @@ SIZES: dict[tuple[str, str], tuple[float, float, int, int | None]] = {
     ("noslip", "quick"): (0.14, 15.0, 7, 2),
     ("noslip", "full"): (0.14, 6.0, 14, 3),
 }
+
+
+#: Nonlinear tolerance of the runs (relative change of the element rates; the squeeze's default).
+#: Differences between mesh levels below it count as round-off in the error bars.
+NL_TOL: dict[str, float] = {"slip": 1e-6, "noslip": 1e-4}
+#: Mesh levels per paper run in the default mode (the paper's mesh and two coarser ones) and
+#: their ratio in ``maxh`` and in the layer count.
+ERROR_LEVELS, LEVEL_RATIO = 3, 2**0.5
 
 
 def case_for(model: str, bc: str, quick: bool) -> FemCase:
@@ -80,6 +95,7 @@ def fe_case(case: FemCase, out: Path) -> Case:
         "squeeze", A0=paper_A0(), model=case.model, beta=BETA, eta=ETA,
         compression=case.compression, bc=case.bc, maxh=case.maxh, n_steps=case.n_steps,
         layers=case.layers, h0=H0, r0=D0 / 2.0, xi=1.0, Ci=0.01, closure="IBOF", out=out,
+        nl_tol=NL_TOL[case.bc],
         resume=SETTINGS.resume, progress=SETTINGS.progress,
         overwrite=True,  # the study decides what to reuse (run_case); its folders are its own
     )  # fmt: skip
@@ -184,3 +200,44 @@ def run_cases(root: Path, cases: dict[Any, FemCase]) -> tuple[dict[Any, dict], l
                 f"FE case {case.name}: {type(exc).__name__}: {exc}\n" + traceback.format_exc()
             )
     return results, errors
+
+
+def case_levels(case: FemCase, levels: int = ERROR_LEVELS) -> list[tuple[FemCase, float]]:
+    """``case`` on ``levels`` meshes with their mesh sizes ``h``, the paper's (finest) first.
+
+    :func:`fiberflow.verify.mesh_levels` with ``finest=True``: ``maxh LEVEL_RATIO^k`` and
+    ``layers / LEVEL_RATIO^k`` rounded up, ``h = (maxh^2 dz)^(1/3)``. One level: just ``case``.
+    """
+    from fiberflow.verify.converge import mesh_levels
+
+    lv = mesh_levels(fe_case(case, Path(".")), max(levels, 3), LEVEL_RATIO, finest=True)[::-1]
+    return [(replace(case, maxh=m["maxh"], layers=m["layers"], mesh_level=k), float(m["h"]))
+            for k, m in enumerate(lv[:levels])]  # fmt: skip
+
+
+def error_levels(quick: bool) -> int:
+    """Mesh levels per run: :data:`ERROR_LEVELS` in the default mode, 1 with ``--quick``."""
+    return 1 if quick else ERROR_LEVELS
+
+
+def run_levels(
+    root: Path, cases: dict[Any, FemCase], levels: int
+) -> tuple[dict[Any, list[dict]], dict[Any, list[float]], list[str]]:
+    """Run every case on its :func:`case_levels`; results and mesh sizes per level, finest first.
+
+    A case whose paper run failed is left out; one whose coarser level failed keeps only its
+    paper run (no error bar). The third item holds a traceback per failure (:func:`run_cases`).
+    """
+    runs = {(key, k): c for key, case in cases.items()
+            for k, (c, _) in enumerate(case_levels(case, levels))}  # fmt: skip
+    res, errors = run_cases(root, runs)
+    out, hs = {}, {}
+    for key, case in cases.items():
+        lv = case_levels(case, levels)
+        got = [res.get((key, k)) for k in range(len(lv))]
+        if got[0] is None:
+            continue
+        full = all(r is not None for r in got)
+        out[key] = got if full else got[:1]
+        hs[key] = [h for _, h in lv] if full else [lv[0][1]]
+    return out, hs, errors

@@ -21,7 +21,10 @@ class Claim:
     """A checkable statement of the paper and the numbers that decide it.
 
     ``numbers`` maps a label to the value that was measured; ``tolerance`` says what counts as
-    "holds" in words or as a number; ``held`` is the verdict.
+    "holds" in words or as a number; ``held`` is the verdict. Finite-element claims also carry
+    ``error_bars`` (per number label: value, estimate, error, order, converged, reason) and a
+    ``status`` (``"held"``, ``"failed"``, ``"unconverged"`` or ``"undecided"``,
+    :mod:`fiberflow.studies._errorbars`); without one the status follows ``held``.
     """
 
     name: str
@@ -30,6 +33,13 @@ class Claim:
     numbers: Mapping[str, Any]
     tolerance: str
     held: bool
+    status: str = ""
+    error_bars: Mapping[str, Any] | None = None
+
+    @property
+    def verdict(self) -> str:
+        """``status``, or ``"held"`` / ``"failed"`` from ``held`` when there is none."""
+        return self.status or ("held" if self.held else "failed")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly view of the claim."""
@@ -40,6 +50,8 @@ class Claim:
             "numbers": {k: _jsonable(v) for k, v in self.numbers.items()},
             "tolerance": self.tolerance,
             "held": bool(self.held),
+            "status": self.verdict,
+            "error_bars": None if self.error_bars is None else _jsonable(self.error_bars),
         }
 
 

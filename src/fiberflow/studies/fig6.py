@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from fiberflow.studies import _fem
+from fiberflow.studies._contours import level_note
+from fiberflow.studies._errorbars import Check, fe_claim
 from fiberflow.studies._plot import pyplot
 from fiberflow.studies.base import Claim, StudyResult, save_figure, write_csv
 
@@ -32,9 +34,11 @@ def run(out: Path, quick: bool) -> StudyResult:
     """Run (or reuse) the four FE cases; plot force vs compression; check IISO > tensorial."""
     root = Path(out).parent
     cases = {(m, bc): _fem.case_for(m, bc, quick) for bc in BCS for m in MODELS}
-    res, errors = _fem.run_cases(root, cases)
+    levels, hs, errors = _fem.run_levels(root, cases, _fem.error_levels(quick))
+    res = {key: lv[0] for key, lv in levels.items()}
+    notes = [level_note({k: c for k, c in cases.items() if k[1] == bc}, quick) for bc in BCS]
     if not res:
-        return StudyResult(errors=errors)
+        return StudyResult(errors=errors, notes=notes)
     rows = [
         [m, bc, float(c), float(f)]
         for (m, bc), r in res.items()
@@ -42,8 +46,9 @@ def run(out: Path, quick: bool) -> StudyResult:
     ]
     data = [write_csv(Path(out) / "fig6_force.csv", ["model", "bc", "compression", "force"], rows)]
     figures = _plot(res, Path(out) / "fig6")
-    claims = [_claim(res, bc) for bc in BCS if ("iiso", bc) in res and ("tensorial", bc) in res]
-    return StudyResult(data=data, figures=figures, claims=claims, errors=errors)
+    claims = [_claim(levels, hs, bc) for bc in BCS
+              if ("iiso", bc) in res and ("tensorial", bc) in res]  # fmt: skip
+    return StudyResult(data=data, figures=figures, claims=claims, errors=errors, notes=notes)
 
 
 def _plot(res: dict, stem: Path) -> list[Path]:
@@ -68,19 +73,26 @@ def _plot(res: dict, stem: Path) -> list[Path]:
     return save_figure(fig, stem)
 
 
-def _claim(res: dict, bc: str) -> Claim:
-    ratio = _ratio(res[("iiso", bc)], res[("tensorial", bc)])
-    held = ratio.size > 0 and bool(np.all(ratio > 1.0))
+def _numbers(iiso: dict, tens: dict) -> dict[str, float]:
+    ratio = _ratio(iiso, tens)
     nan = float("nan")
-    return Claim(
+    return {
+        "min F_iiso/F_tensorial": float(ratio.min()) if ratio.size else nan,
+        "first F_iiso/F_tensorial": float(ratio[0]) if ratio.size else nan,
+        "last F_iiso/F_tensorial": float(ratio[-1]) if ratio.size else nan,
+    }
+
+
+def _claim(levels: dict, hs: dict, bc: str) -> Claim:
+    """IISO/tensorial force ratio > 1, decided on the minimum ratio within its error bar."""
+    iiso, tens = levels[("iiso", bc)], levels[("tensorial", bc)]
+    n = min(len(iiso), len(tens))
+    h = (hs[("iiso", bc)] if len(iiso) == n else hs[("tensorial", bc)])[:n]
+    return fe_claim(
         f"fe-{bc}-iiso-higher-force",
         "Sec. 4.1 (end), Sec. 4.2, Fig. 6",
         f"IISO predicts a higher compression force than the tensorial model ({bc} plates, FE)",
-        {
-            "min F_iiso/F_tensorial": float(ratio.min()) if ratio.size else nan,
-            "first F_iiso/F_tensorial": float(ratio[0]) if ratio.size else nan,
-            "last F_iiso/F_tensorial": float(ratio[-1]) if ratio.size else nan,
-        },
+        [_numbers(iiso[k], tens[k]) for k in range(n)], h,
         "ratio > 1 at every compared compression",
-        held,
-    )
+        [Check("min F_iiso/F_tensorial", ">", 1.0)], floor=_fem.NL_TOL[bc],
+    )  # fmt: skip

@@ -67,8 +67,13 @@ def _default_mesh(kw: dict[str, Any]) -> tuple[float, int]:
     return maxh, layers
 
 
-def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5) -> list[dict[str, Any]]:
-    """``maxh``, ``layers`` and the mesh size ``h`` of each level, coarsest first."""
+def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5, *,
+                finest: bool = False) -> list[dict[str, Any]]:  # fmt: skip
+    """``maxh``, ``layers`` and the mesh size ``h`` of each level, coarsest first.
+
+    The case's mesh is the coarsest level (refined by ``ratio^k``), or with ``finest`` the finest
+    one (coarsened: ``maxh ratio^k`` and ``layers / ratio^k``, rounded up, at least 1).
+    """
     if levels < 3:
         raise ValueError(f"levels must be at least 3 (an observed order needs three), got {levels}")
     if not ratio > 1.0:
@@ -78,7 +83,8 @@ def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5) -> list[dict[
     height = kw["h0"] / 2.0 if kw["symmetric"] else kw["h0"]
     out = []
     for k in range(levels):
-        maxh, layers = maxh0 / ratio**k, math.ceil(layers0 * ratio**k - 1e-9)
+        j = k - (levels - 1) if finest else k
+        maxh, layers = maxh0 / ratio**j, max(1, math.ceil(layers0 * ratio**j - 1e-9))
         out.append({"maxh": maxh, "layers": layers, "h": (maxh**2 * height / layers) ** (1 / 3)})
     return out
 

@@ -1,0 +1,136 @@
+"""FE claims decided within error bars (fiberflow.studies._errorbars) on manufactured sequences.
+
+The sequences are ``f(h) = f0 + c h^p`` with ``h = 1, sqrt 2, 2`` (finest first), whose observed
+order, Richardson estimate and GCI follow by hand: with ``p = 2`` and ratio ``r = sqrt 2``,
+``r^p - 1 = 1``, so the estimate is ``f1 + (f1 - f2) = f0`` and the error bar
+``Fs |f2 - f1| = 1.25 |c|`` (Roache 1998, ch. 5).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from fiberflow.studies import _errorbars as eb
+from fiberflow.studies._errorbars import Check, decide, error_bar, fe_claim
+from fiberflow.studies.base import Claim
+
+H = [1.0, 2**0.5, 2.0]  # finest first
+F0, C = 1.0, 0.01
+
+
+def _seq(f0: float, c: float, p: float) -> list[float]:
+    return [f0 + c * h**p for h in H]
+
+
+def test_error_bar_of_a_second_order_sequence():
+    bar = error_bar(H, _seq(F0, C, 2.0), floor=1e-12)
+    # round-off of the closed forms in double precision: 1e-12
+    assert bar["order"] == pytest.approx(2.0, abs=1e-9)
+    assert bar["estimate"] == pytest.approx(F0, abs=1e-12)
+    assert bar["error"] == pytest.approx(1.25 * C, abs=1e-12)
+    assert bar["value"] == pytest.approx(F0 + C) and bar["converged"] is True
+    assert bar["h"] == H and len(bar["values"]) == 3
+
+
+@pytest.mark.parametrize(
+    ("op", "threshold", "status"),
+    [
+        # the interval is F0 +- 1.25 C = [0.9875, 1.0125]; the finest value 1.01 lies inside
+        (">", 0.98, eb.HELD),  # the whole interval above
+        (">", 1.005, eb.UNDECIDED),  # the finest value passes, the interval straddles
+        (">", 1.02, eb.FAILED),  # the whole interval below
+        ("<=", 1.02, eb.HELD),
+        ("<=", 0.98, eb.FAILED),
+    ],
+)
+def test_claim_is_decided_within_the_error_bar(op, threshold, status):
+    claim = fe_claim("c", "Sec. 0", "q passes", [{"q": v} for v in _seq(F0, C, 2.0)], H,
+                     f"{op} {threshold}", [Check("q", op, threshold)], floor=1e-12)  # fmt: skip
+    assert claim.status == status and claim.verdict == status
+    assert claim.held == (status == eb.HELD)
+
+
+def test_non_monotone_sequence_is_unconverged_even_when_every_level_passes():
+    levels = [{"q": 1.0}, {"q": 1.1}, {"q": 0.95}]  # finest first, differences change sign
+    claim = fe_claim("c", "Sec. 0", "q > 0.5", levels, H, "> 0.5", [Check("q", ">", 0.5)],
+                     floor=1e-12)  # fmt: skip
+    assert claim.status == eb.UNCONVERGED and not claim.held
+    bar = claim.error_bars["q"]
+    assert bar["converged"] is False and "non-monotone" in bar["reason"]
+    assert bar["order"] is None  # NaN in the estimator, None in JSON
+
+
+def test_implausible_order_is_unconverged():
+    bar = error_bar(H, _seq(F0, C, 0.2), floor=1e-12)  # p = 0.2 < 0.5 (order_range)
+    assert bar["order"] == pytest.approx(0.2, abs=1e-9) and bar["converged"] is False
+    assert decide([Check("q", ">", 0.0)], {"q": bar}) == eb.UNCONVERGED
+
+
+def test_only_the_tested_numbers_decide():
+    levels = [{"q": v, "info": w} for v, w in zip(_seq(F0, C, 2.0), (1.0, 1.1, 0.95),
+                                                   strict=True)]  # fmt: skip
+    claim = fe_claim("c", "Sec. 0", "q > 0.9", levels, H, "> 0.9", [Check("q", ">", 0.9)],
+                     floor=1e-12, fixed={"setting": 0.14})  # fmt: skip
+    assert claim.status == eb.HELD
+    assert claim.error_bars["info"]["converged"] is False  # shown, but not tested
+    assert claim.numbers == {"q": F0 + C, "info": 1.0, "setting": 0.14}
+    assert "setting" not in claim.error_bars
+
+
+def test_differences_below_the_floor_are_round_off():
+    levels = [{"q": 1e-11}, {"q": 3e-11}, {"q": 2e-11}]  # noise far below the solver tolerance
+    claim = fe_claim("c", "Sec. 0", "q small", levels, H, "<= 1e-3", [Check("q", "<=", 1e-3)],
+                     floor=1e-6)  # fmt: skip
+    bar = claim.error_bars["q"]
+    assert claim.status == eb.HELD and bar["converged"] is True and bar["error"] == 1e-6
+
+
+def test_one_level_has_no_error_bar_and_the_value_decides():
+    claim = fe_claim("c", "Sec. 0", "q > 1", [{"q": 1.5}], H[:1], "> 1", [Check("q", ">", 1.0)],
+                     floor=1e-12)  # fmt: skip
+    bar = claim.error_bars["q"]
+    assert claim.status == eb.HELD
+    assert bar["estimate"] is None and bar["error"] is None and bar["reason"] == eb.NO_ERROR_BAR
+    failed = fe_claim("c", "Sec. 0", "q > 2", [{"q": 1.5}], H[:1], "> 2", [Check("q", ">", 2.0)],
+                      floor=1e-12)  # fmt: skip
+    assert failed.status == eb.FAILED
+
+
+def test_nan_never_passes():
+    claim = fe_claim("c", "Sec. 0", "q > 1", [{"q": math.nan}], H[:1], "> 1",
+                     [Check("q", ">", 1.0)], floor=1e-12)  # fmt: skip
+    assert claim.status == eb.FAILED and claim.error_bars["q"]["value"] is None
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="op must be one of"):
+        Check("q", "==", 1.0)
+    with pytest.raises(ValueError, match="one mesh size per level"):
+        fe_claim("c", "r", "s", [{"q": 1.0}], H, "t", [Check("q", ">", 0)], floor=0.0)
+    with pytest.raises(ValueError, match="no error bar for the tested numbers"):
+        decide([Check("x", ">", 0)], {"q": error_bar(H, _seq(F0, C, 2.0), 1e-12)})
+    with pytest.raises(ValueError, match="at least one Check"):
+        decide([], {})
+
+
+def test_claim_without_status_follows_held():
+    assert Claim("a", "r", "s", {}, "t", True).verdict == "held"
+    d = Claim("a", "r", "s", {}, "t", False).to_dict()
+    assert d["status"] == "failed" and d["error_bars"] is None
+
+
+def test_paper_case_levels_keep_the_paper_run_first():
+    from fiberflow.studies import _fem
+
+    case = _fem.case_for("iiso", "noslip", quick=False)
+    lv = _fem.case_levels(case)
+    assert lv[0][0] == case and lv[0][0].name == "noslip_iiso"  # the paper's run, reused as is
+    assert [c.name for c, _ in lv[1:]] == ["noslip_iiso_L1", "noslip_iiso_L2"]
+    assert [c.maxh for c, _ in lv] == pytest.approx([6.0, 6.0 * 2**0.5, 12.0])
+    assert [c.layers for c, _ in lv] == [3, 3, 2]  # 3 / sqrt 2 and 3 / 2 rounded up
+    hs = [h for _, h in lv]
+    assert hs[0] < hs[1] < hs[2]
+    assert _fem.error_levels(quick=True) == 1 and _fem.error_levels(quick=False) == 3
+    assert len(_fem.case_levels(case, 1)) == 1
