@@ -134,3 +134,42 @@ def test_paper_case_levels_keep_the_paper_run_first():
     assert hs[0] < hs[1] < hs[2]
     assert _fem.error_levels(quick=True) == 1 and _fem.error_levels(quick=False) == 3
     assert len(_fem.case_levels(case, 1)) == 1
+
+
+def test_a_run_stored_before_the_levels_is_still_reused(tmp_path):
+    import json
+    from dataclasses import asdict
+
+    from fiberflow.studies import _fem
+
+    case = _fem.case_for("iiso", "noslip", quick=True)
+    old = {k: v for k, v in asdict(case).items() if k != "mesh_level"}
+    (tmp_path / "fiberflow_case.json").write_text(json.dumps({"case": old}))
+    (tmp_path / "results.json").write_text(json.dumps({"force": [1.0]}))
+    assert _fem._stored(tmp_path, case) == {"force": [1.0]}
+    coarse = _fem.case_levels(case)[1][0]
+    assert _fem._stored(tmp_path, coarse) is None  # another mesh: not reused
+
+
+@pytest.mark.slow
+def test_tiny_default_reproduce_of_fig6_carries_error_bars(tmp_path, capsys):
+    """``fiberflow reproduce --tiny --only fig6`` without --quick: 3 mesh levels per run (about
+    20 s on 2 cores); claims.json has an error bar per number and the terminal table says it."""
+    import json
+
+    pytest.importorskip("ngsolve")
+    from fiberflow.cli import main
+
+    main(["reproduce", "--tiny", "--only", "fig6", "--out", str(tmp_path), "--no-progress"])
+    data = json.loads((tmp_path / "claims.json").read_text())
+    claims = data["studies"][0]["claims"]
+    assert [c["name"] for c in claims] == ["fe-slip-iiso-higher-force",
+                                           "fe-noslip-iiso-higher-force"]  # fmt: skip
+    for c in claims:
+        bar = c["error_bars"]["min F_iiso/F_tensorial"]
+        assert len(bar["values"]) == 3 and bar["h"] == sorted(bar["h"])
+        assert bar["value"] == c["numbers"]["min F_iiso/F_tensorial"]
+        assert c["status"] in eb.STATUSES and c["held"] == (c["status"] == eb.HELD)
+    assert sorted(p.name for p in (tmp_path / "fem").iterdir())[:3] == [
+        "noslip_iiso", "noslip_iiso_L1", "noslip_iiso_L2"]  # fmt: skip
+    assert "FE error bars" in capsys.readouterr().out

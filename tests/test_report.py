@@ -182,3 +182,14 @@ def test_verdict_ranks_failed_before_unconverged() -> None:
     fe = _fe_outcomes()[0]
     failed = StudyOutcome("b", "B", "r", "failed", 0.0, StudyResult(claims=[_claim("x", False)]))
     assert verdict([fe, failed]) == "failed" and verdict([fe]) == "unconverged"
+
+
+def test_terminal_fe_table_is_compact_and_says_why() -> None:
+    from fiberflow.report import fe_table
+
+    header, rows = fe_table(_fe_outcomes())
+    assert header == ["claim", "number", "value", "estimate +- error bar", "order", "status"]
+    by = {r[0]: r for r in rows}
+    assert by["fe-good"][3:] == ["1 +- 0.0125", "2.00", "yes"]
+    assert by["fe-wobbly"][5] == "UNCONVERGED (oscillatory or non-monotone sequence)"
+    assert by["fe-quick"][3] == "no error bar"

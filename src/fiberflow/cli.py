@@ -169,9 +169,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     meta = report.default_meta(mode + (", INTERRUPTED" if interrupted else ""), wall)
     files = report.write_report(outcomes, out, meta)
     con.print(_claims_table(outcomes))
-    if fe_rows := report.fe_rows(outcomes):
-        con.print(_table("FE error bars (Richardson estimate, GCI with Fs = 1.25)",
-                         report.FE_HEADER, fe_rows))  # fmt: skip
+    fe_header, fe_rows = report.fe_table(outcomes)
+    if fe_rows:
+        con.print(_table("FE error bars (Richardson estimate, GCI with Fs = 1.25)", fe_header,
+                         fe_rows))  # fmt: skip
     for f in files:
         con.print(f"wrote {f}")
     con.print(f"wall time {wall:.1f} s ({mode}), verdict: {report.verdict(outcomes)}")

@@ -36,8 +36,8 @@ from fiberflow.studies.base import (
 )
 
 __all__ = ["StudyOutcome", "write_report", "render_markdown", "render_html", "verdict",
-           "study_status", "claim_word", "error_bar_text", "fe_rows", "FE_HEADER", "UNCONVERGED",
-           "UNDECIDED"]  # fmt: skip
+           "study_status", "claim_word", "error_bar_text", "fe_rows", "fe_table", "FE_HEADER",
+           "UNCONVERGED", "UNDECIDED"]  # fmt: skip
 
 #: Run and study statuses beyond ok/failed/errored: a claim not held because a tested FE number
 #: is not converged, or because its error bar straddles the threshold.
@@ -124,19 +124,31 @@ def _status_word(status: str) -> str:
     return {OK: "OK", FAILED: "FAILED", ERRORED: "ERRORED"}.get(status, status.upper())
 
 
+def _fe_bars(outcomes: Sequence[StudyOutcome]) -> list[tuple[Claim, str, dict[str, Any]]]:
+    return [(c, k, b) for o in outcomes for c in o.claims for k, b in (c.error_bars or {}).items()]
+
+
+def _converged(b: dict[str, Any]) -> str:
+    return {True: "yes", False: f"NO: {b['reason']}", None: "no error bar"}[b["converged"]]
+
+
 def fe_rows(outcomes: Sequence[StudyOutcome]) -> list[list[str]]:
-    """claim, number, value, estimate, error bar, order, converged, status: one row per FE
-    number."""
+    """One row per FE number, the columns of :data:`FE_HEADER`."""
+    return [[c.name, k, _fmt(b["value"]), _fmt(b["estimate"]), _fmt(b["error"]),
+             _order(b["order"]), _converged(b), claim_word(c)]
+            for c, k, b in _fe_bars(outcomes)]  # fmt: skip
+
+
+def fe_table(outcomes: Sequence[StudyOutcome]) -> tuple[list[str], list[list[str]]]:
+    """The terminal's compact FE table: claim, number, value, ``estimate +- error`` (or ``no
+    error bar``), order, status (with the reason of a number not converged)."""
     rows = []
-    for o in outcomes:
-        for c in o.claims:
-            for k, b in (c.error_bars or {}).items():
-                conv = {True: "yes", False: f"NO: {b['reason']}", None: "no error bar"}[
-                    b["converged"]]  # fmt: skip
-                rows.append([c.name, k, _fmt(b["value"]), _fmt(b["estimate"]),
-                             _fmt(b["error"]), _order(b["order"]), conv,
-                             claim_word(c)])  # fmt: skip
-    return rows
+    for c, k, b in _fe_bars(outcomes):
+        bar = ("no error bar" if b["estimate"] is None
+               else f"{_fmt(b['estimate'])} +- {_fmt(b['error'])}")  # fmt: skip
+        why = f" ({b['reason']})" if b["converged"] is False else ""
+        rows.append([c.name, k, _fmt(b["value"]), bar, _order(b["order"]), claim_word(c) + why])
+    return ["claim", "number", "value", "estimate +- error bar", "order", "status"], rows
 
 
 FE_HEADER = ("claim", "number", "value (paper mesh)", "estimate (Richardson)", "error bar (GCI)",

@@ -106,10 +106,11 @@ def _stored(folder: Path, case: FemCase) -> dict[str, Any] | None:
     if not (res.exists() and meta.exists()):
         return None
     try:
-        if json.loads(meta.read_text())["case"] != asdict(case):
+        stored = {"mesh_level": 0} | json.loads(meta.read_text())["case"]  # runs before levels
+        if stored != asdict(case):
             return None
         data = json.loads(res.read_text())
-    except (OSError, ValueError, KeyError):
+    except (OSError, ValueError, KeyError, TypeError):
         return None
     return data if data.get("complete", True) else None
 
