@@ -151,6 +151,38 @@ def test_a_run_stored_before_the_levels_is_still_reused(tmp_path):
     assert _fem._stored(tmp_path, coarse) is None  # another mesh: not reused
 
 
+def test_a_failed_coarser_level_makes_the_claim_unconverged():
+    claim = fe_claim("c", "Sec. 0", "q > 1", [{"q": 1.5}], H[:1], "> 1", [Check("q", ">", 1.0)],
+                     floor=1e-12, failed="FE case x_L1: NonlinearSolveError: step 12")  # fmt: skip
+    bar = claim.error_bars["q"]
+    assert claim.status == eb.UNCONVERGED and bar["converged"] is False
+    assert "x_L1: NonlinearSolveError" in bar["reason"] and bar["estimate"] is None
+
+
+def test_run_levels_separates_coarse_failures_from_errors(tmp_path, monkeypatch):
+    from fiberflow.studies import _fem
+
+    ran = []
+
+    def fake_run_case(root, case):
+        ran.append(case.name)
+        if case.name == "noslip_iiso_L1":
+            raise RuntimeError("no convergence")
+        if case.name == "slip_iiso":
+            raise RuntimeError("paper run broke")
+        return {"name": case.name}
+
+    monkeypatch.setattr(_fem, "run_case", fake_run_case)
+    cases = {bc: _fem.case_for("iiso", bc, quick=False) for bc in ("noslip", "slip")}
+    cases["t"] = _fem.case_for("tensorial", "noslip", quick=False)
+    runs = _fem.run_levels(tmp_path, cases, 3)
+    assert "noslip_iiso_L2" not in ran and "slip_iiso_L1" not in ran  # not run after a failure
+    assert [r["name"] for r in runs.results["noslip"]] == ["noslip_iiso"]  # the paper run only
+    assert len(runs.h["noslip"]) == 1 and len(runs.results["t"]) == len(runs.h["t"]) == 3
+    assert "noslip_iiso_L1: RuntimeError: no convergence" in runs.failure("noslip", "t")
+    assert "slip" not in runs.results and "paper run broke" in runs.errors[0]
+
+
 @pytest.mark.slow
 def test_tiny_default_reproduce_of_fig6_carries_error_bars(tmp_path, capsys):
     """``fiberflow reproduce --tiny --only fig6`` without --quick: 3 mesh levels per run (about

@@ -63,21 +63,21 @@ def contour_study(out: Path, quick: bool, bc: str, fig: str) -> StudyResult:
     (:func:`fiberflow.studies._fem.run_levels`); plot and check the contours with error bars."""
     root = Path(out).parent
     cases = {m: _fem.case_for(m, bc, quick) for m in ("iiso", "tensorial")}
-    levels, hs, errors = _fem.run_levels(root, cases, _fem.error_levels(quick))
-    res = {m: lv[0] for m, lv in levels.items()}
+    runs = _fem.run_levels(root, cases, _fem.error_levels(quick))
+    res, errors = {m: lv[0] for m, lv in runs.results.items()}, runs.errors
     label = {"slip": "lubricated", "noslip": "non-lubricated"}[bc]
     notes = [
         f"{m}: maxh {c.maxh} mm, {c.layers} layers, {c.n_steps} steps, "
         f"{100 * c.compression:.0f} % compression"
         for m, c in cases.items()
-    ] + [level_note(cases, quick)]
+    ] + [level_note(cases, quick)] + [f"Not converged: {f}" for f in runs.failed.values()]
     if not res:
         return StudyResult(notes=notes, errors=errors)
     data = [_csv(res, Path(out) / f"{fig}_semi_axes.csv")]
     figures = _plot(res, f"Fig. {fig[3:]}: {label} squeeze, midplane contour", Path(out) / fig)
     for m in res:
         data += _fem.vtk_files(root, cases[m])
-    claims = _claims(levels, hs, bc, fig, quick)
+    claims = _claims(runs, bc, fig, quick)
     return StudyResult(data=data, figures=figures, claims=claims, notes=notes, errors=errors)
 
 
@@ -106,19 +106,19 @@ def _volume_numbers(runs: dict[str, dict]) -> dict[str, float]:
     return {"max |V/V0 - 1|": max(float(np.max(np.abs(v / v[0] - 1.0))) for v in vols)}
 
 
-def _common(levels: dict[str, list[dict]], hs: dict[str, list[float]]) -> tuple[list, list]:
-    """Per level, the runs of every model; the levels all models have."""
-    n = min(len(lv) for lv in levels.values())
-    h = next(hs[m] for m in levels if len(levels[m]) >= n)[:n]
-    return [{m: lv[k] for m, lv in levels.items()} for k in range(n)], h
+def common_levels(runs: _fem.LevelRuns, keys: list[Any]) -> tuple[list[dict], list[float]]:
+    """Per level, the runs of ``keys`` (``{key: results}``), over the levels all of them have;
+    their mesh sizes."""
+    n = min(len(runs.results[k]) for k in keys)
+    h = next(runs.h[k] for k in keys if len(runs.results[k]) >= n)[:n]
+    return [{k: runs.results[k][i] for k in keys} for i in range(n)], h
 
 
-def _claims(
-    levels: dict[str, list[dict]], hs: dict[str, list[float]], bc: str, fig: str, quick: bool
-) -> list[Claim]:
+def _claims(runs: _fem.LevelRuns, bc: str, fig: str, quick: bool) -> list[Claim]:
     label = {"slip": "lubricated", "noslip": "non-lubricated"}[bc]
     ref = f"Sec. 4.2, Fig. {fig[3:]}"
     floor = _fem.NL_TOL[bc]
+    levels, hs = runs.results, runs.h
     claims = []
     if "iiso" in levels:
         lv = levels["iiso"]
@@ -128,7 +128,7 @@ def _claims(
             f"IISO keeps the sample circular in {label} squeeze (FE)",
             [_iiso_numbers(r) for r in lv], hs["iiso"], f"<= {CIRCULAR_TOL[bc]:g}",
             [Check("max |aspect - 1| (IISO)", "<=", CIRCULAR_TOL[bc])], floor=floor,
-            fixed={"final compression": final},
+            fixed={"final compression": final}, failed=runs.failure("iiso"),
         ))  # fmt: skip
     if "tensorial" in levels:
         lv = levels["tensorial"]
@@ -138,19 +138,20 @@ def _claims(
             f"The tensorial model deforms the sample elliptically in {label} squeeze (FE)",
             [_tensorial_numbers(r) for r in lv], hs["tensorial"], f">= {ELLIPTIC_MIN[bc]:g}",
             [Check("final aspect - 1 (tensorial)", ">=", ELLIPTIC_MIN[bc])], floor=floor,
-            fixed={"final compression": final},
+            fixed={"final compression": final}, failed=runs.failure("tensorial"),
         ))  # fmt: skip
     tol = VERIFY_TOL[level(quick)]
-    per_level, h = _common(levels, hs)
+    per_level, h = common_levels(runs, list(levels))
+    failed = runs.failure(*levels)
     if any("volume" in r for r in per_level[0].values()):
         claims.append(fe_claim(
             f"fe-{bc}-volume", "Sec. 4.2 (incompressible flow; verification)",
             "The FE runs conserve the sample volume", [_volume_numbers(r) for r in per_level],
             h, f"<= {tol:g} at this resolution", [Check("max |V/V0 - 1|", "<=", tol)],
-            floor=floor, fixed={"runs": sorted(levels)},
+            floor=floor, fixed={"runs": sorted(levels)}, failed=failed,
         ))  # fmt: skip
     if bc == "slip":
-        claims.append(_verify_against_analytic(per_level, h, tol, floor))
+        claims.append(_verify_against_analytic(per_level, h, tol, floor, failed))
     return claims
 
 
@@ -172,7 +173,7 @@ def _analytic_numbers(res: dict[str, dict]) -> tuple[dict[str, Any], dict[str, A
 
 
 def _verify_against_analytic(
-    per_level: list[dict[str, dict]], h: list[float], tol: float, floor: float
+    per_level: list[dict[str, dict]], h: list[float], tol: float, floor: float, failed: str
 ) -> Claim:
     """Lubricated squeeze, homogeneous A: the FE must reproduce the closed form (docs/theory.md
     section 5)."""
@@ -184,5 +185,5 @@ def _verify_against_analytic(
         "Sec. 4.2 / 4.1 (verification, docs/theory.md section 5)",
         "Lubricated FE reproduces the closed-form homogeneous solution, both models",
         [n for n, _ in got], h, f"<= {tol:g} at this resolution", checks, floor=floor,
-        fixed=got[0][1],
+        fixed=got[0][1], failed=failed,
     )

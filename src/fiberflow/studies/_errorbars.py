@@ -12,7 +12,9 @@ solver's tolerance) count as round-off.
 
 A claim compares some of its numbers with thresholds (:class:`Check`). Its status:
 
-* ``"unconverged"``: a tested number is flagged not converged (whatever its value);
+* ``"unconverged"``: a tested number is flagged not converged (whatever its value), or a
+  coarser level failed to run (the no-slip IISO nonlinear iteration may not converge on a
+  coarse mesh: ``fiberflow.ellipticity``), so that there is no error bar to trust;
 * ``"held"``: the whole interval ``estimate +- error`` of every tested number passes its test
   (the finest value lies inside it: ``|f_1 - estimate| = error / Fs``);
 * ``"failed"``: the whole interval of a tested number fails its test;
@@ -73,19 +75,23 @@ def _finite(x: Any) -> Any:
     return [_finite(v) for v in a]
 
 
-def error_bar(h: Sequence[float], values: Sequence[Any], floor: float) -> dict[str, Any]:
+def error_bar(h: Sequence[float], values: Sequence[Any], floor: float,
+              failed: str = "") -> dict[str, Any]:  # fmt: skip
     """The error bar of one number from its values on mesh levels ``h`` (finest first).
 
     ``{"value", "estimate", "error", "order", "converged", "reason", "h", "values"}``: ``value``
     is the finest level's, NaN is ``None``. With fewer than three levels ``estimate``, ``error``,
-    ``order`` and ``converged`` are ``None`` and ``reason`` says why. ``floor``: differences below
+    ``order`` and ``converged`` are ``None`` and ``reason`` says why; ``converged`` is ``False``
+    when a coarser level ``failed`` (the text says why). ``floor``: differences below
     ``floor * max(1, max |values|)`` are round-off.
     """
     vals = np.asarray(values, dtype=float)
     out = {"value": _finite(vals[0]), "h": [float(x) for x in h], "values": _finite(vals)}
+    none = {"estimate": None, "error": None, "order": None}
+    if failed:
+        return out | none | {"converged": False, "reason": f"a coarser mesh failed: {failed}"}
     if len(vals) < 3:
-        return out | {"estimate": None, "error": None, "order": None, "converged": None,
-                      "reason": NO_ERROR_BAR}  # fmt: skip
+        return out | none | {"converged": None, "reason": NO_ERROR_BAR}
     scale = max(1.0, float(np.max(np.abs(vals))))
     e = estimate_convergence(h, vals, atol=floor * scale)
     return out | {"estimate": _finite(e.estimate), "error": _finite(e.error),
@@ -100,14 +106,14 @@ def decide(checks: Sequence[Check], bars: Mapping[str, Mapping[str, Any]]) -> st
     missing = [t.label for t in checks if t.label not in bars]
     if missing:
         raise ValueError(f"no error bar for the tested numbers {missing}; have {sorted(bars)}")
+    if any(bars[t.label]["converged"] is False for t in checks):
+        return UNCONVERGED
     single = [bars[t.label]["estimate"] is None for t in checks]
     if all(single):
         ok = all(t.passes(_nan(bars[t.label]["value"])) for t in checks)
         return HELD if ok else FAILED
     if any(single):
         raise ValueError("tested numbers must all have an error bar or none")
-    if not all(bars[t.label]["converged"] for t in checks):
-        return UNCONVERGED
     verdicts = [t.interval(bars[t.label]) for t in checks]
     if all(p for p, _ in verdicts):
         return HELD
@@ -129,18 +135,20 @@ def fe_claim(
     *,
     floor: float,
     fixed: Mapping[str, Any] | None = None,
+    failed: str = "",
 ) -> Claim:
     """An FE claim with an error bar per number, decided by :func:`decide`.
 
     ``levels``: the claim's numbers (label -> float or list of floats) on each mesh level,
     finest (the paper's run) first; ``h`` a mesh size per level. ``fixed``: numbers shown but not
-    estimated (settings such as the final compression). ``numbers`` of the claim are the finest
-    level's values and ``fixed``.
+    estimated (settings such as the final compression). ``failed``: why a coarser level did not
+    run (:class:`fiberflow.studies._fem.LevelRuns`), which makes every number unconverged.
+    ``numbers`` of the claim are the finest level's values and ``fixed``.
     """
     if len(levels) != len(h) or not levels:
         raise ValueError(f"need one mesh size per level, got {len(h)} for {len(levels)} levels")
     labels = list(levels[0])
-    bars = {k: error_bar(h, [lv[k] for lv in levels], floor) for k in labels}
+    bars = {k: error_bar(h, [lv[k] for lv in levels], floor, failed) for k in labels}
     status = decide(checks, bars)
     numbers = dict(levels[0]) | dict(fixed or {})
     return Claim(name, reference, statement, numbers, tolerance, status == HELD, status, bars)

@@ -221,24 +221,48 @@ def error_levels(quick: bool) -> int:
     return 1 if quick else ERROR_LEVELS
 
 
-def run_levels(
-    root: Path, cases: dict[Any, FemCase], levels: int
-) -> tuple[dict[Any, list[dict]], dict[Any, list[float]], list[str]]:
-    """Run every case on its :func:`case_levels`; results and mesh sizes per level, finest first.
+@dataclass
+class LevelRuns:
+    """What :func:`run_levels` gives: per case key, the results and mesh sizes of its levels
+    (finest first; the paper run alone when a coarser level failed), why a coarser level failed
+    (``failed``: its claims are then unconverged, not errored) and a traceback per failed paper
+    run (``errors``: the study is ERRORED)."""
 
-    A case whose paper run failed is left out; one whose coarser level failed keeps only its
-    paper run (no error bar). The third item holds a traceback per failure (:func:`run_cases`).
+    results: dict[Any, list[dict]]
+    h: dict[Any, list[float]]
+    failed: dict[Any, str]
+    errors: list[str]
+
+    def failure(self, *keys: Any) -> str:
+        """The coarser-level failures of ``keys``, joined (empty when none failed)."""
+        return "; ".join(self.failed[k] for k in keys if k in self.failed)
+
+
+def run_levels(root: Path, cases: dict[Any, FemCase], levels: int) -> LevelRuns:
+    """Run every case on its :func:`case_levels` (:class:`LevelRuns`).
+
+    :class:`StudyUnavailable` (no FE at all) propagates.
     """
-    runs = {(key, k): c for key, case in cases.items()
-            for k, (c, _) in enumerate(case_levels(case, levels))}  # fmt: skip
-    res, errors = run_cases(root, runs)
-    out, hs = {}, {}
+    import traceback
+
+    out = LevelRuns({}, {}, {}, [])
     for key, case in cases.items():
         lv = case_levels(case, levels)
-        got = [res.get((key, k)) for k in range(len(lv))]
-        if got[0] is None:
+        got = []
+        for c, _ in lv:
+            try:
+                got.append(run_case(root, c))
+            except StudyUnavailable:
+                raise
+            except Exception as exc:  # noqa: BLE001 - reported, the other cases still run
+                msg = f"FE case {c.name}: {type(exc).__name__}: {exc}"
+                if c.mesh_level == 0:
+                    out.errors.append(msg + "\n" + traceback.format_exc())
+                    break
+                out.failed[key] = (msg if len(msg) <= 300 else msg[:297] + "...")
+                break
+        if not got:
             continue
-        full = all(r is not None for r in got)
-        out[key] = got if full else got[:1]
-        hs[key] = [h for _, h in lv] if full else [lv[0][1]]
-    return out, hs, errors
+        out.results[key] = got if len(got) == len(lv) else got[:1]
+        out.h[key] = [h for _, h in lv][: len(out.results[key])]
+    return out

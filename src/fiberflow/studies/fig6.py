@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from fiberflow.studies import _fem
-from fiberflow.studies._contours import level_note
+from fiberflow.studies._contours import common_levels, level_note
 from fiberflow.studies._errorbars import Check, fe_claim
 from fiberflow.studies._plot import pyplot
 from fiberflow.studies.base import Claim, StudyResult, save_figure, write_csv
@@ -34,9 +34,10 @@ def run(out: Path, quick: bool) -> StudyResult:
     """Run (or reuse) the four FE cases; plot force vs compression; check IISO > tensorial."""
     root = Path(out).parent
     cases = {(m, bc): _fem.case_for(m, bc, quick) for bc in BCS for m in MODELS}
-    levels, hs, errors = _fem.run_levels(root, cases, _fem.error_levels(quick))
-    res = {key: lv[0] for key, lv in levels.items()}
+    runs = _fem.run_levels(root, cases, _fem.error_levels(quick))
+    res, errors = {key: lv[0] for key, lv in runs.results.items()}, runs.errors
     notes = [level_note({k: c for k, c in cases.items() if k[1] == bc}, quick) for bc in BCS]
+    notes += [f"Not converged: {f}" for f in runs.failed.values()]
     if not res:
         return StudyResult(errors=errors, notes=notes)
     rows = [
@@ -46,7 +47,7 @@ def run(out: Path, quick: bool) -> StudyResult:
     ]
     data = [write_csv(Path(out) / "fig6_force.csv", ["model", "bc", "compression", "force"], rows)]
     figures = _plot(res, Path(out) / "fig6")
-    claims = [_claim(levels, hs, bc) for bc in BCS
+    claims = [_claim(runs, bc) for bc in BCS
               if ("iiso", bc) in res and ("tensorial", bc) in res]  # fmt: skip
     return StudyResult(data=data, figures=figures, claims=claims, errors=errors, notes=notes)
 
@@ -83,16 +84,16 @@ def _numbers(iiso: dict, tens: dict) -> dict[str, float]:
     }
 
 
-def _claim(levels: dict, hs: dict, bc: str) -> Claim:
+def _claim(runs: _fem.LevelRuns, bc: str) -> Claim:
     """IISO/tensorial force ratio > 1, decided on the minimum ratio within its error bar."""
-    iiso, tens = levels[("iiso", bc)], levels[("tensorial", bc)]
-    n = min(len(iiso), len(tens))
-    h = (hs[("iiso", bc)] if len(iiso) == n else hs[("tensorial", bc)])[:n]
+    keys = [("iiso", bc), ("tensorial", bc)]
+    per_level, h = common_levels(runs, keys)
     return fe_claim(
         f"fe-{bc}-iiso-higher-force",
         "Sec. 4.1 (end), Sec. 4.2, Fig. 6",
         f"IISO predicts a higher compression force than the tensorial model ({bc} plates, FE)",
-        [_numbers(iiso[k], tens[k]) for k in range(n)], h,
+        [_numbers(lv[keys[0]], lv[keys[1]]) for lv in per_level], h,
         "ratio > 1 at every compared compression",
         [Check("min F_iiso/F_tensorial", ">", 1.0)], floor=_fem.NL_TOL[bc],
+        failed=runs.failure(*keys),
     )  # fmt: skip
