@@ -70,7 +70,7 @@ def contour_study(out: Path, quick: bool, bc: str, fig: str) -> StudyResult:
         f"{m}: maxh {c.maxh} mm, {c.layers} layers, {c.n_steps} steps, "
         f"{100 * c.compression:.0f} % compression"
         for m, c in cases.items()
-    ] + [level_note(cases, quick)] + [f"Not converged: {f}" for f in runs.failed.values()]
+    ] + [level_note(cases, quick)] + [f"Not converged: {f}" for f in runs.details.values()]
     if not res:
         return StudyResult(notes=notes, errors=errors)
     data = [_csv(res, Path(out) / f"{fig}_semi_axes.csv")]

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -225,13 +225,14 @@ def error_levels(quick: bool) -> int:
 class LevelRuns:
     """What :func:`run_levels` gives: per case key, the results and mesh sizes of its levels
     (finest first; the paper run alone when a coarser level failed), why a coarser level failed
-    (``failed``: its claims are then unconverged, not errored) and a traceback per failed paper
-    run (``errors``: the study is ERRORED)."""
+    (``failed``, one line, and ``details``, the whole message: its claims are then unconverged,
+    not errored) and a traceback per failed paper run (``errors``: the study is ERRORED)."""
 
     results: dict[Any, list[dict]]
     h: dict[Any, list[float]]
     failed: dict[Any, str]
     errors: list[str]
+    details: dict[Any, str] = field(default_factory=dict)
 
     def failure(self, *keys: Any) -> str:
         """The coarser-level failures of ``keys``, joined (empty when none failed)."""
@@ -245,7 +246,7 @@ def run_levels(root: Path, cases: dict[Any, FemCase], levels: int) -> LevelRuns:
     """
     import traceback
 
-    out = LevelRuns({}, {}, {}, [])
+    out = LevelRuns({}, {}, {}, [], {})
     for key, case in cases.items():
         lv = case_levels(case, levels)
         got = []
@@ -259,7 +260,9 @@ def run_levels(root: Path, cases: dict[Any, FemCase], levels: int) -> LevelRuns:
                 if c.mesh_level == 0:
                     out.errors.append(msg + "\n" + traceback.format_exc())
                     break
-                out.failed[key] = (msg if len(msg) <= 300 else msg[:297] + "...")
+                short = f"{c.name}: {type(exc).__name__}: {str(exc).split(' (')[0]}"
+                out.failed[key] = short if len(short) <= 120 else short[:117] + "..."
+                out.details[key] = msg
                 break
         if not got:
             continue
