@@ -107,9 +107,12 @@ def _announce(con: Any, n: int) -> tuple[Any, Any]:
         con.print(f"[bold][{counter['i']}/{n}] {study.name}[/]: {study.title} ({study.reference})")
 
     def on_done(outcome: Any) -> None:
-        word = {"ok": "[green]ok[/]", "failed": "[red]a claim failed[/]"}.get(
-            outcome.status, "[yellow]errored[/]"
-        )
+        from fiberflow.report import study_status
+
+        word = {"ok": "[green]ok[/]", "failed": "[red]a claim failed[/]",
+                "unconverged": "[magenta]a claim is unconverged[/]",
+                "undecided": "[magenta]a claim is undecided within its error bar[/]"}.get(
+            study_status(outcome), "[yellow]errored[/]")  # fmt: skip
         err = outcome.error or ""
         extra = f" - {err if len(err) <= 300 else err[:297] + '...'}" if err else ""
         con.print(f"    {word} ({outcome.wall_s:.1f} s){extra}")
