@@ -119,6 +119,9 @@ class FemRunError(RuntimeError):
     """An FE case that already failed in this run (not re-run by the next study)."""
 
 
+EARLIER = " failed earlier in this run: "
+
+
 def _memo(kind: str) -> dict[Any, Any]:
     """Per-run record (reset for every ``reproduce``) of FE cases ``"done"`` or ``"failed"``."""
     return SETTINGS.memo.setdefault(f"fem-{kind}", {})
@@ -140,7 +143,7 @@ def run_case(root: Path, case: FemCase) -> dict[str, Any]:
     simulate = simulate_function()
     kwargs = fe_case(case, folder).simulate_kwargs()
     if key in _memo("failed"):
-        raise FemRunError(f"{case.name} failed earlier in this run: {_memo('failed')[key]}")
+        raise FemRunError(f"{case.name}{EARLIER}{_memo('failed')[key]}")
     try:
         simulate(**kwargs)
     except Exception as exc:
@@ -260,7 +263,9 @@ def run_levels(root: Path, cases: dict[Any, FemCase], levels: int) -> LevelRuns:
                 if c.mesh_level == 0:
                     out.errors.append(msg + "\n" + traceback.format_exc())
                     break
-                short = f"{c.name}: {type(exc).__name__}: {str(exc).split(' (')[0]}"
+                why = (str(exc).split(EARLIER, 1)[1] if isinstance(exc, FemRunError)
+                       else f"{type(exc).__name__}: {exc}")  # fmt: skip
+                short = f"{c.name}: {why.split(' (')[0]}"
                 out.failed[key] = short if len(short) <= 120 else short[:117] + "..."
                 out.details[key] = msg
                 break
