@@ -163,7 +163,7 @@ def test_report_states_fe_error_bars_and_unconverged(tmp_path: Path) -> None:
         assert "estimate 1 +- 0.0125, order 2.00" in text  # f0 = 1, 1.25 c = 0.0125
         assert "NOT CONVERGED: oscillatory or non-monotone sequence" in text
         assert "UNCONVERGED" in text and "1.3 (no error bar)" in text
-    assert "| fe-good | ratio | 1.01 | 1 | 0.0125 | 2.00 | yes | yes |" in md
+    assert "| fe-good | ratio | 1.01 | 1 | 0.0125 | 2.00 | yes | yes | [1.01, 1.02, 1.04] |" in md
     data = json.loads((tmp_path / "claims.json").read_text())
     assert data["verdict"] == "unconverged" == verdict(outcomes)
     assert data["studies"][0]["status"] == "unconverged"

@@ -134,9 +134,13 @@ def _converged(b: dict[str, Any]) -> str:
 
 def fe_rows(outcomes: Sequence[StudyOutcome]) -> list[list[str]]:
     """One row per FE number, the columns of :data:`FE_HEADER`."""
-    return [[c.name, k, _fmt(b["value"]), _fmt(b["estimate"]), _fmt(b["error"]),
-             _order(b["order"]), _converged(b), claim_word(c)]
+    return [[c.name, k, _fmt(b["value"]), _dash(b["estimate"]), _dash(b["error"]),
+             _order(b["order"]), _converged(b), claim_word(c), _fmt(b["values"])]
             for c, k, b in _fe_bars(outcomes)]  # fmt: skip
+
+
+def _dash(x: Any) -> str:
+    return "-" if x is None else _fmt(x)
 
 
 def fe_table(outcomes: Sequence[StudyOutcome]) -> tuple[list[str], list[list[str]]]:
@@ -152,7 +156,7 @@ def fe_table(outcomes: Sequence[StudyOutcome]) -> tuple[list[str], list[list[str
 
 
 FE_HEADER = ("claim", "number", "value (paper mesh)", "estimate (Richardson)", "error bar (GCI)",
-              "order", "converged", "status")  # fmt: skip
+              "order", "converged", "status", "values per level (finest first)")  # fmt: skip
 
 
 def _header(meta: dict[str, Any]) -> list[str]:
