@@ -85,9 +85,12 @@ def _claims_table(outcomes: list) -> Any:
     table = Table(title="Claims of the paper")
     for col in ("study", "claim", "paper", "held"):
         table.add_column(col)
+    from fiberflow.report import claim_word
+
+    colour = {"held": "green", "failed": "red"}
     for o in outcomes:
         for c in o.claims:
-            held = "[green]yes[/]" if c.held else "[red]NO (failed)[/]"
+            held = f"[{colour.get(c.verdict, 'magenta')}]{claim_word(c)}[/]"
             table.add_row(o.name, f"{c.name}: {c.statement}", c.reference, held)
         if o.status == "errored":
             err = o.error or ""
@@ -104,9 +107,12 @@ def _announce(con: Any, n: int) -> tuple[Any, Any]:
         con.print(f"[bold][{counter['i']}/{n}] {study.name}[/]: {study.title} ({study.reference})")
 
     def on_done(outcome: Any) -> None:
-        word = {"ok": "[green]ok[/]", "failed": "[red]a claim failed[/]"}.get(
-            outcome.status, "[yellow]errored[/]"
-        )
+        from fiberflow.report import study_status
+
+        word = {"ok": "[green]ok[/]", "failed": "[red]a claim failed[/]",
+                "unconverged": "[magenta]a claim is unconverged[/]",
+                "undecided": "[magenta]a claim is undecided within its error bar[/]"}.get(
+            study_status(outcome), "[yellow]errored[/]")  # fmt: skip
         err = outcome.error or ""
         extra = f" - {err if len(err) <= 300 else err[:297] + '...'}" if err else ""
         con.print(f"    {word} ({outcome.wall_s:.1f} s){extra}")
@@ -166,6 +172,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     meta = report.default_meta(mode + (", INTERRUPTED" if interrupted else ""), wall)
     files = report.write_report(outcomes, out, meta)
     con.print(_claims_table(outcomes))
+    fe_header, fe_rows = report.fe_table(outcomes)
+    if fe_rows:
+        con.print(_table("FE error bars (Richardson estimate, GCI with Fs = 1.25)", fe_header,
+                         fe_rows))  # fmt: skip
     for f in files:
         con.print(f"wrote {f}")
     con.print(f"wall time {wall:.1f} s ({mode}), verdict: {report.verdict(outcomes)}")
