@@ -53,6 +53,13 @@ def test_levels_coarsen_from_the_finest():
     assert lv[-1]["h"] == pytest.approx((20.0**2 * height / 3) ** (1 / 3))
 
 
+def test_unstructured_levels_have_no_layers():
+    occ = CASE.replace("layers = 1", 'kind = "occ"')
+    lv = mesh_levels(parse_case(occ), levels=3, ratio=2.0)
+    assert [m["layers"] for m in lv] == [None, None, None]
+    assert [m["h"] for m in lv] == [20.0, 10.0, 5.0]  # the isotropic mesh's size is its maxh
+
+
 def test_converge_writes_the_named_quantities_and_reuses_runs(tmp_path):
     study = converge(parse_case(CASE), tmp_path, levels=3, time_levels=3)
     data = json.loads((tmp_path / "convergence.json").read_text())

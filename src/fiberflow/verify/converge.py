@@ -8,7 +8,7 @@ Richardson estimate and the grid-convergence-index error bar (:func:`estimate_co
 Roache's safety factor 1.25), and flags quantities that do not converge monotonically.
 
 Mesh size of a level: ``h = (maxh^2 dz)^(1/3)`` with ``dz`` the layer thickness, the edge of a
-cube of the elements' volume scale (rounding the layer count makes the through-thickness ratio
+cube of the elements' volume scale (``h = maxh`` for the unstructured ``"occ"`` mesh) (rounding the layer count makes the through-thickness ratio
 differ from the in-plane one; the estimator takes varying ratios). Step size: the compression per
 step. Each run lives in its own folder and is resumed from its checkpoint, so a finished level is
 reused.
@@ -81,10 +81,15 @@ def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5, *,
     kw = case.simulate_kwargs()
     maxh0, layers0 = _default_mesh(kw)
     height = kw["h0"] / 2.0 if kw["symmetric"] else kw["h0"]
+    layered = kw.get("mesh_kind", "layered") == "layered"
     out = []
     for k in range(levels):
         j = k - (levels - 1) if finest else k
-        maxh, layers = maxh0 / ratio**j, max(1, math.ceil(layers0 * ratio**j - 1e-9))
+        maxh = maxh0 / ratio**j
+        if not layered:  # an unstructured mesh has no layers: maxh is its size
+            out.append({"maxh": maxh, "layers": None, "h": maxh})
+            continue
+        layers = max(1, math.ceil(layers0 * ratio**j - 1e-9))
         out.append({"maxh": maxh, "layers": layers, "h": (maxh**2 * height / layers) ** (1 / 3)})
     return out
 
