@@ -207,7 +207,8 @@ def test_reproduce_ctrl_c_keeps_the_report_and_says_how_to_resume(
         return real(study, out, quick)
 
     monkeypatch.setattr(registry, "run_study", run_study)
-    argv = ["reproduce", "--tiny", "--only", "appendix", "fig8", "--out", str(tmp_path)]
+    argv = ["reproduce", "--tiny", "--only", "appendix", "fig8", "--out", str(tmp_path),
+            "--jobs", "1"]  # run_study is patched in this process
     assert main(argv) == EXIT_INTERRUPTED
     assert "--resume" in capsys.readouterr().err
     data = json.loads((tmp_path / "claims.json").read_text())

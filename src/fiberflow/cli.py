@@ -158,10 +158,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             on_done=on_done,
             progress=not args.no_progress,
             outcomes=outcomes,
+            jobs=args.jobs,
         )
     except KeyboardInterrupt:
         interrupted = True
         outcomes += _not_run(studies, outcomes)
+        rank = {s.name: i for i, s in enumerate(studies)}
+        outcomes.sort(key=lambda o: rank.get(o.name, len(rank)))
     wall = time.perf_counter() - t0
     meta = report.default_meta(mode + (", INTERRUPTED" if interrupted else ""), wall)
     files = report.write_report(outcomes, out, meta)
@@ -181,6 +184,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    from fiberflow.studies import registry
     from fiberflow.studies.registry import STUDIES
 
     p = sub.add_parser(
@@ -214,8 +218,27 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         "always runs them",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=registry.cpu_count(),
+        metavar="N",
+        help="studies run in N worker processes, each with cores/N threads; the report and the "
+        "printed lines are those of --jobs 1, which runs them in this process with progress bars "
+        "(default: the cores available, %(default)s)",
+    )
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)  # test hook
     p.set_defaults(func=cmd_reproduce)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
+    return n
 
 
 # -------------------------------------------------------------------------------------- squeeze
