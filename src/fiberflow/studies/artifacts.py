@@ -57,8 +57,8 @@ SIZES: dict[str, dict[str, Any]] = {
              "noslip": (0.14, 14, 10.0, 2),
              "meshes": ((15.0, 1), (15.0, 2), (15.0, 3), (10.0, 1), (10.0, 2), (10.0, 3),
                         (7.5, 3)),
-             "map_planar": tuple(np.linspace(0.5, 1.0, 11)),
-             "map_axi": tuple(np.linspace(1.0 / 3.0, 1.0, 9)),
+             "map_planar": (0.5, 0.6, 0.7, 0.81, 0.9, 1.0),  # 0.81: the paper's A0
+             "map_axi": tuple(np.linspace(1.0 / 3.0, 1.0, 5)),
              "lh": {"n_rates": 1500, "n_dirs": 300, "n_refine": 4}, "noslip_consistent": True},
 }  # fmt: skip
 
@@ -201,9 +201,10 @@ def ellipticity_data(lv: str) -> dict[str, Any]:
     AA = closure(paper_A0())
     eq = np.diag([0.5, 0.5, -1.0])
     g = E.iiso_slope(AA, **kw)
+    # the Newtonian and tensorial tangents (constant eta) do not depend on D: one rate suffices
     paper = {
-        "newtonian_min": E.lh_min_over_rates(Newtonian(1.0), AA, **kw).value,
-        "tensorial_min": E.lh_min_over_rates(Tensorial(1.0, BETA), AA, **kw).value,
+        "newtonian_min": E.lh_min(Newtonian(1.0), eq, AA, n_dirs=2 * kw["n_dirs"]).value,
+        "tensorial_min": E.lh_min(Tensorial(1.0, BETA), eq, AA, n_dirs=2 * kw["n_dirs"]).value,
         "iiso_equibiaxial": E.lh_min(IISO(1.0, BETA), eq, AA).value,
         "iiso_min_over_D": 1.0 + BETA * g.value,
         "iiso_G": g.value,

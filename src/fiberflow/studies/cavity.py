@@ -37,8 +37,10 @@ MOLD = (100.0, 56.0)  # the cavity (mm)
 A0 = np.diag([0.81, 0.19, 0.0])
 ETA, BETA = 1.0e5, 99.0
 C_FULL = 1.0 - LENGTH * WIDTH / (MOLD[0] * MOLD[1])
-#: level -> (final compression, maxh, n_steps): 2 % or 0.5 % compression per step
-SIZES = {"tiny": (0.1, 40.0, 3), "quick": (0.44, 20.0, 22), "full": (0.44, 10.0, 88)}
+#: level -> (final compression, maxh, n_steps): 2 % or 1 % compression per step. At 1 % the
+#: contacts are within 6e-4 of the closed form and the volume within 3e-4 (0.5 % steps: 1.3e-4
+#: and 7e-5), both well inside the claims' 5e-3, for half the run time.
+SIZES = {"tiny": (0.1, 40.0, 3), "quick": (0.44, 20.0, 22), "full": (0.44, 10.0, 44)}
 #: Contact compressions against the closed form: the AB2 error of the step (2 % per step in the
 #: quick run) moves them by O(ds^2); the verification test (1 % steps) found 7e-5 and 3.6e-4.
 CONTACT_TOL = 5e-3

@@ -14,7 +14,7 @@ The study runs, with unidirectional fibers ``A0 = e1 e1`` (paper Fig. 7) and ``R
 * slip walls at ``beta = 5`` (``R_s = 6``), where plane-strain IISO is strongly elliptic: tensorial
   against IISO, both solved implicitly;
 * slip walls with Folgar-Tucker reorientation (tensorial);
-* no-slip walls (3D, coarse): Newtonian, tensorial, IISO.
+* no-slip walls (3D, coarse: 16 sectors, 4 layers): Newtonian, tensorial, IISO (exact Newton).
 
 What it found (the numbers are in ``disk_summary.csv``; the claims check them): in plane strain
 no model gives an elliptical front (the 90-degree symmetry of the module docstring of
@@ -22,12 +22,15 @@ no model gives an elliptical front (the 90-degree symmetry of the module docstri
 across the fibers; plane-strain IISO loses strong ellipticity beyond ``beta ~ 9``, so at the paper's
 ``R_s = 100`` the implicit IISO problem has no converged solution; a two-fold (elliptical) front
 needs reorientation (tensorial: longer across the fibers) or the three-dimensional flow of no-slip
-walls, where both the tensorial and (at ``R_s = 100``, Picard-converged) the IISO front grow
-longer along the fibers, IISO by about half as much. The no-slip IISO solve is mesh sensitive:
-converged on 16 sectors; on 24 sectors Picard stalls at a relative change of 2e-3 after 0.75 mm of
-gate travel (the states before agree with the coarse mesh to about 20 %), the symptom docs/theory.md
-section 5 predicts for a law without strong ellipticity. At ``R_s = 6`` no-slip IISO is isotropic
-to 3e-4 while the tensorial front is 2.6e-3 longer along the fibers.
+walls, where both the tensorial and (at ``R_s = 100``, converged) the IISO front grow longer
+along the fibers, IISO by about half as much. The no-slip IISO solve is mesh sensitive: on 16
+sectors Picard converges in 11 to 29 solves per step and the exact Newton iteration of
+:mod:`fiberflow.fem.nonlinear` in 3, to the same front (ratio along/across equal to 6 digits); on
+24 sectors both stall after 0.75 mm of gate travel (Picard at a relative change of 2e-3 after 40
+solves; Newton, 3 solves per step until then, still on that step after 7 minutes; the states
+before agree with the coarse mesh to about 20 %), the symptom docs/theory.md section 5 predicts
+for a law without strong ellipticity. At ``R_s = 6`` no-slip IISO is isotropic to 3e-4
+while the tensorial front is 2.6e-3 longer along the fibers.
 
 Case files (TOML) for ``fiberflow disk CASE.toml`` (:mod:`fiberflow.cli`): the ``disk`` format
 of :mod:`fiberflow.case` (:data:`DISK_SCHEMA`), see ``examples/disk_*.toml``.
@@ -97,7 +100,7 @@ def _sizes(lvl: str) -> dict[str, Any]:
     return {
         "tiny": dict(n_phi=16, n_steps=4, gate_travel=2.0, n_phi3=8, steps3=2, travel3=0.5),
         "quick": dict(n_phi=32, n_steps=12, gate_travel=3.0, n_phi3=16, steps3=4, travel3=1.0),
-        "full": dict(n_phi=64, n_steps=24, gate_travel=3.0, n_phi3=24, steps3=8, travel3=1.0),
+        "full": dict(n_phi=64, n_steps=24, gate_travel=3.0, n_phi3=16, steps3=8, travel3=1.0),
     }[lvl]
 
 
@@ -118,7 +121,7 @@ def _runs(lvl: str) -> dict[str, dict[str, Any]]:
         "slip-FT/tensorial": dict(s2, model="tensorial", orientation_model="folgar_tucker"),
         "noslip/newtonian": dict(s3, model="newtonian"),
         "noslip/tensorial": dict(s3, model="tensorial"),
-        "noslip/iiso": dict(s3, model="iiso", max_nonlinear=40, picard_steps=40, nl_tol=1e-5),
+        "noslip/iiso": dict(s3, model="iiso", max_nonlinear=40, nl_tol=1e-5),  # exact Newton
         "noslip/iiso-explicit": dict(s3, model="iiso", coupling="explicit"),
     }
     runs["slip/newtonian"]["vtk"] = True

@@ -7,9 +7,10 @@ others: an exception becomes an ERRORED outcome with its traceback; a missing co
 one-line reason. Ctrl-C is not swallowed: it propagates after the outcomes so far are recorded.
 
 With ``jobs > 1`` the studies run in that many worker processes (:func:`run_all`): the studies of
-one :attr:`Study.group` (they share the FE runs of this run) run in order in one worker, the groups
-longest first (:attr:`Study.cost`); the outcomes and the ``on_start`` / ``on_done`` calls come in
-registry order whatever order the workers finish in, so the output is that of ``jobs = 1``.
+one :attr:`Study.group` (they share the FE runs of this run) run in order in one worker; the
+paper's studies start first, then the extra ones, costliest first (:attr:`Study.cost`). The
+outcomes and the ``on_start`` / ``on_done`` calls come in registry order whatever order the
+workers finish in, so the output is that of ``jobs = 1``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ class Study:
     """Beyond the paper's figures (Sec. 6 follow-ups): in the default mode, or with ``--only`` /
     ``--extras``; not in ``--quick`` alone."""
     cost: float = 1.0
-    """Rough CPU seconds in the default mode: the parallel runner starts the costliest first."""
+    """Rough CPU seconds in the default mode: the parallel runner starts costly extras first."""
     group: str = ""
     """Studies with the same non-empty group reuse each other's FE runs (``SETTINGS.memo``): in
     parallel they run in registry order in one worker process."""
@@ -67,14 +68,14 @@ STUDIES: tuple[Study, ...] = (
     Study("fig6", "FE compression force, both models and both BCs", "Sec. 4.2, Fig. 6", fem=True,
           group="paper-fe"),
     Study("disk", "Constant-gap center-gated disk, isotropic inflow (issue #6)",
-          "Sec. 6, verification cases", fem=True, extra=True, cost=360),
+          "Sec. 6, verification cases", fem=True, extra=True, cost=90),
     Study("artifacts", "Numerical practices that make IISO squeeze elliptical (issue #7)",
-          "Sec. 6, discussion", fem=True, extra=True, cost=150),
+          "Sec. 6, discussion", fem=True, extra=True, cost=115),
     Study("surrogates", "Scalar surrogates against the tensorial model (issue #18)",
-          "Secs. 1.1 and 6", extra=True, cost=130),
+          "Secs. 1.1 and 6", extra=True, cost=65),
     Study("cavity",
           "A rectangular charge filling a rectangular cavity: IISO vs tensorial (issue 12)",
-          "Sec. 4.1, Fig. 6; mold side walls", fem=True, extra=True, cost=33),
+          "Sec. 4.1, Fig. 6; mold side walls", fem=True, extra=True, cost=20),
     Study("closures",
           "How much the closure matters: closures against the closure-free ODF (issue #14)",
           "Secs. 4.1, 4.2, 6 and eq. 22", fem=True, extra=True, cost=70),
@@ -230,14 +231,16 @@ def _run_parallel(
     callbacks: tuple[Callable[[Study], None] | None, Callable[[StudyOutcome], None] | None],
     outcomes: list[StudyOutcome],
 ) -> None:
-    """Run ``chains`` in ``jobs`` spawned worker processes, costliest first; report in the order
+    """Run ``chains`` in ``jobs`` spawned worker processes (the paper's first, then the extra
+    ones costliest first: their cost dominates, a balanced end matters); report in the order
     of ``order`` (the registry's). A worker that dies makes its studies ERRORED; Ctrl-C ends the
     workers, appends the outcomes finished so far (in that order) and propagates."""
     import multiprocessing
     from concurrent.futures import Future, ProcessPoolExecutor, wait
 
     on_start, on_done = callbacks
-    by_cost = sorted(chains, key=lambda c: -sum(s.cost for s in c))
+    # the paper's studies first (their lines print early), then the extra ones costliest first
+    by_cost = sorted(chains, key=lambda c: (any(s.extra for s in c), -sum(s.cost for s in c)))
     ctx = multiprocessing.get_context("spawn")  # no fork of a process that has threads
     done: dict[str, StudyOutcome] = {}
     with _worker_threads(jobs):

@@ -31,7 +31,7 @@ import numpy as np
 from fiberflow.analytic.cgd import AA_UD
 from fiberflow.analytic.cgd import rate as disk_rate
 from fiberflow.closures import closure
-from fiberflow.ellipticity import lh_min_over_rates
+from fiberflow.ellipticity import lh_min, lh_min_over_rates
 from fiberflow.studies._plot import pyplot
 from fiberflow.studies.base import Claim, StudyResult, level, save_figure, write_csv, write_text
 from fiberflow.surrogates import (
@@ -130,6 +130,18 @@ def disk(mods: dict[str, Any], n_phi: int) -> dict[str, float]:
     return {n: float(np.max(_stress_error(m, mods["tensorial"], D, AA))) for n, m in mods.items()}
 
 
+def strong_ellipticity(model: Any, AA: np.ndarray, sizes: tuple[int, int, int]) -> float:
+    """``min over D, m perp n`` of ``LH / eta`` (:func:`fiberflow.ellipticity.lh_min_over_rates`
+    with ``sizes = (n_rates, n_dirs, n_refine)``). For the Newtonian and tensorial laws with a
+    constant ``eta`` the tangent does not depend on ``D``, so one rate gives the minimum
+    (:func:`fiberflow.ellipticity.lh_min`; the sampled search over rates would repeat it)."""
+    if type(model) in (Newtonian, Tensorial) and isinstance(model.eta, float | int):
+        return float(lh_min(model, np.diag([0.5, 0.5, -1.0]), AA, n_dirs=2 * sizes[1]).value)
+    n_rates, n_dirs, n_refine = sizes
+    return float(lh_min_over_rates(model, AA, n_rates=n_rates, n_dirs=n_dirs,
+                                   n_refine=n_refine).value)  # fmt: skip
+
+
 # --------------------------------------------------------------------------------- squeeze flows
 @dataclass
 class Squeeze:
@@ -164,7 +176,9 @@ def _axis(res: Any) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------ FE (opt.)
 #: FE runs: (boundary condition, compression, maxh in mm, steps); small, the closed forms decide.
-FE_RUNS = (("slip", 0.1, 12.0, 10), ("noslip", 0.05, 6.0, 5))
+#: No-slip maxh 10 instead of 6: a third of the time; the tensorial axis ratio moves by 3e-4, the
+#: forces by 2 % (measured), and no claim rests on these runs.
+FE_RUNS = (("slip", 0.1, 12.0, 10), ("noslip", 0.05, 10.0, 5))
 
 
 def fe_runs(mods: dict[str, Any], out: Path, lv: str) -> tuple[dict[str, dict], list[str]]:
@@ -212,10 +226,7 @@ def run(out: Path, quick: bool) -> StudyResult:
     rand_err = {n: float(np.median(_stress_error(m, mods["tensorial"], D, AA)))
                 for n, m in mods.items()}  # fmt: skip
     had_err = float(np.max(_stress_error(mods["kinematic_hadamard"], mods["tensorial"], D, AA)))
-    lh_min = {
-        n: float(lh_min_over_rates(m, AA0, n_rates=lh[0], n_dirs=lh[1], n_refine=lh[2]).value)
-        for n, m in mods.items()
-    }
+    lh_min = {n: strong_ellipticity(m, AA0, lh) for n, m in mods.items()}
     fe, fe_notes = fe_runs(mods, out, lv)
     table = _table(mods, sq, hom, dsk, (rand_diss, rand_err), lh_min, fe)
     data = [write_csv(out / "surrogates.csv", list(table[0]), [list(r.values()) for r in table])]
