@@ -153,10 +153,13 @@ def _acoustic_min(C: Array, n: Array) -> tuple[Array, Array]:
     """For tangents ``C`` (B, 3,3,3,3) and normals ``n`` (N, 3): the exact minimum over unit
     ``m perp n`` (smallest eigenvalue of the symmetrized acoustic tensor ``Q_ik = C_ijkl n_j n_l``
     restricted to the plane ``perp n``), shape (B, N), and the minimizing ``m`` (B, N, 3)."""
-    Q = np.einsum("bijkl,nj,nl->bnik", C, n, n, optimize=True)
+    # the contraction order pays for large batches only: its search costs ~0.6 ms a call, ten
+    # times the whole evaluation at one (C, n), as in the Nelder-Mead refinements
+    opt = len(C) * len(n) > 64
+    Q = np.einsum("bijkl,nj,nl->bnik", C, n, n, optimize=opt)
     Q = 0.5 * (Q + np.swapaxes(Q, -1, -2))
     T = _plane_bases(n)  # (N, 2, 3)
-    Qp = np.einsum("nai,bnik,nck->bnac", T, Q, T, optimize=True)
+    Qp = np.einsum("nai,bnik,nck->bnac", T, Q, T, optimize=opt)
     w, v = np.linalg.eigh(Qp)
     m = np.einsum("bna,nai->bni", v[..., :, 0], T)
     return w[..., 0], m
