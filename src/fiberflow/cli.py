@@ -200,7 +200,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="coarse meshes and few steps (about 1.5 min on 2 cores; the default about 20)",
+        help="coarse meshes and few steps (about 1 min on 2 cores; the default mode 8 CPU minutes)",
     )
     p.add_argument(
         "--out", default="results/reproduce", help="output folder (default: %(default)s)"

@@ -70,15 +70,15 @@ STUDIES: tuple[Study, ...] = (
     Study("disk", "Constant-gap center-gated disk, isotropic inflow (issue #6)",
           "Sec. 6, verification cases", fem=True, extra=True, cost=90),
     Study("artifacts", "Numerical practices that make IISO squeeze elliptical (issue #7)",
-          "Sec. 6, discussion", fem=True, extra=True, cost=115),
+          "Sec. 6, discussion", fem=True, extra=True, cost=130),
     Study("surrogates", "Scalar surrogates against the tensorial model (issue #18)",
-          "Secs. 1.1 and 6", extra=True, cost=65),
+          "Secs. 1.1 and 6", extra=True, cost=70),
     Study("cavity",
           "A rectangular charge filling a rectangular cavity: IISO vs tensorial (issue 12)",
           "Sec. 4.1, Fig. 6; mold side walls", fem=True, extra=True, cost=20),
     Study("closures",
           "How much the closure matters: closures against the closure-free ODF (issue #14)",
-          "Secs. 4.1, 4.2, 6 and eq. 22", fem=True, extra=True, cost=70),
+          "Secs. 4.1, 4.2, 6 and eq. 22", fem=True, extra=True, cost=60),
 )  # fmt: skip
 
 BY_NAME: dict[str, Study] = {s.name: s for s in STUDIES}
