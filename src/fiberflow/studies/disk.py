@@ -26,8 +26,8 @@ walls, where both the tensorial and (at ``R_s = 100``, converged) the IISO front
 along the fibers, IISO by about half as much. The no-slip IISO solve is mesh sensitive: on 16
 sectors Picard converges in 11 to 29 solves per step and the exact Newton iteration of
 :mod:`fiberflow.fem.nonlinear` in 3, to the same front (ratio along/across equal to 6 digits); on
-24 sectors both stall after 0.75 mm of gate travel (Picard at a relative change of 2e-3 after 40
-solves; Newton, 3 solves per step until then, still on that step after 7 minutes; the states
+24 sectors both stall after 0.75 mm of gate travel (Picard at a relative change of 2e-4 after 40
+solves; Newton, 3 solves per step until then, still on that step after 7 wall minutes; the states
 before agree with the coarse mesh to about 20 %), the symptom docs/theory.md section 5 predicts
 for a law without strong ellipticity. At ``R_s = 6`` no-slip IISO is isotropic to 3e-4
 while the tensorial front is 2.6e-3 longer along the fibers.
