@@ -151,7 +151,7 @@ def _fe_outcomes() -> list[StudyOutcome]:
     single = fe_claim("fe-quick", "Fig. 4", "ratio > 1", [{"ratio": 1.3}], h[:1], "> 1",
                       [Check("ratio", ">", 1.0)], floor=1e-12)  # fmt: skip
     res = StudyResult(claims=[held, wobbly, single])
-    return [StudyOutcome("fe", "FE", "Fig. 6", "failed", 0.1, res)]
+    return [StudyOutcome("fe", "FE", "Fig. 6", "unconverged", 0.1, res)]
 
 
 def test_report_states_fe_error_bars_and_unconverged(tmp_path: Path) -> None:
@@ -193,3 +193,12 @@ def test_terminal_fe_table_is_compact_and_says_why() -> None:
     assert by["fe-good"][3:] == ["1 +- 0.0125", "2.00", "yes"]
     assert by["fe-wobbly"][5] == "UNCONVERGED (oscillatory or non-monotone sequence)"
     assert by["fe-quick"][3] == "no error bar"
+
+
+def test_registry_status_is_the_worst_claim_verdict() -> None:
+    """The registry's study status and the report's agree: an unconverged claim makes the study
+    unconverged (not failed), a failed one failed."""
+    res = _fe_outcomes()[0].result
+    assert registry._status(res) == "unconverged"
+    res.claims.append(_claim("x", False))
+    assert registry._status(res) == "failed"

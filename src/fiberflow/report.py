@@ -31,6 +31,7 @@ from fiberflow.studies.base import (
     OK,
     Claim,
     StudyOutcome,
+    worst,
     write_json,
     write_text,
 )
@@ -42,26 +43,19 @@ __all__ = ["StudyOutcome", "write_report", "render_markdown", "render_html", "ve
 #: Run and study statuses beyond ok/failed/errored: a claim not held because a tested FE number
 #: is not converged, or because its error bar straddles the threshold.
 UNCONVERGED, UNDECIDED = _eb.UNCONVERGED, _eb.UNDECIDED
-_RANK = (ERRORED, FAILED, UNCONVERGED, UNDECIDED)
 
 
 def study_status(o: StudyOutcome) -> str:
     """The study's status: ``errored``; else the worst of its claims (``failed`` before
-    ``unconverged`` before ``undecided``); ``ok`` when all held."""
-    if o.status == ERRORED:
-        return ERRORED
-    words = {c.verdict for c in o.claims}
-    for status in _RANK[1:]:
-        if status in words:
-            return status
-    return o.status
+    ``unconverged`` before ``undecided``; :func:`fiberflow.studies.base.worst`); ``ok`` when
+    all held."""
+    return worst([o.status, *(c.verdict for c in o.claims)])
 
 
 def verdict(outcomes: Sequence[StudyOutcome]) -> str:
     """``ok`` if every study ran and every claim held, else the worst study status:
     ``errored``, ``failed``, ``unconverged``, ``undecided``."""
-    statuses = {study_status(o) for o in outcomes}
-    return next((s for s in _RANK if s in statuses), OK)
+    return worst(study_status(o) for o in outcomes)
 
 
 def claim_word(c: Claim) -> str:

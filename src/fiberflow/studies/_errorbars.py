@@ -33,13 +33,15 @@ from typing import Any
 
 import numpy as np
 
+from fiberflow.studies import base
 from fiberflow.studies.base import Claim
 from fiberflow.verify.estimate import estimate_convergence
 
 __all__ = ["FAILED", "HELD", "NO_ERROR_BAR", "STATUSES", "UNCONVERGED", "UNDECIDED", "Check",
            "decide", "error_bar", "fe_claim"]  # fmt: skip
 
-HELD, FAILED, UNCONVERGED, UNDECIDED = "held", "failed", "unconverged", "undecided"
+HELD = "held"
+FAILED, UNCONVERGED, UNDECIDED = base.FAILED, base.UNCONVERGED, base.UNDECIDED
 STATUSES = (HELD, FAILED, UNCONVERGED, UNDECIDED)
 NO_ERROR_BAR = "one mesh (quick mode): no error bar"
 _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}

@@ -71,8 +71,18 @@ class StudyUnavailable(RuntimeError):
     """Raised by a study whose prerequisites (e.g. the FE module) are not installed yet."""
 
 
-#: Outcome statuses of a study run.
+#: Outcome statuses of a study run; ``unconverged`` and ``undecided`` come from FE claims decided
+#: within their error bars (:mod:`fiberflow.studies._errorbars`).
 OK, FAILED, ERRORED = "ok", "failed", "errored"
+UNCONVERGED, UNDECIDED = "unconverged", "undecided"
+#: Statuses from worst to best (``ok`` last).
+RANK = (ERRORED, FAILED, UNCONVERGED, UNDECIDED, OK)
+
+
+def worst(statuses: Iterable[str]) -> str:
+    """The worst of ``statuses`` by :data:`RANK` (a claim's ``held`` counts as ``ok``)."""
+    found = set(statuses)
+    return next((s for s in RANK if s in found), OK)
 
 
 @dataclass

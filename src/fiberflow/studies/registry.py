@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fiberflow.studies import base
-from fiberflow.studies.base import ERRORED, FAILED, OK, StudyOutcome, StudyResult, StudyUnavailable
+from fiberflow.studies.base import ERRORED, StudyOutcome, StudyResult, StudyUnavailable
 
 
 @dataclass(frozen=True)
@@ -98,9 +98,10 @@ def select(names: Sequence[str] | None, extras: bool = False) -> list[Study]:
 
 
 def _status(result: StudyResult) -> str:
+    """``errored``, else the worst of the claims' verdicts (``ok`` when all held)."""
     if result.errors:
         return ERRORED
-    return OK if all(c.held for c in result.claims) else FAILED
+    return base.worst(c.verdict for c in result.claims)
 
 
 def run_study(study: Study, out: Path, quick: bool) -> StudyOutcome:

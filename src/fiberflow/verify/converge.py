@@ -8,8 +8,9 @@ Richardson estimate and the grid-convergence-index error bar (:func:`estimate_co
 Roache's safety factor 1.25), and flags quantities that do not converge monotonically.
 
 Mesh size of a level: ``h = (maxh^2 dz)^(1/3)`` with ``dz`` the layer thickness, the edge of a
-cube of the elements' volume scale (``h = maxh`` for the unstructured ``"occ"`` mesh) (rounding the layer count makes the through-thickness ratio
-differ from the in-plane one; the estimator takes varying ratios). Step size: the compression per
+cube of the elements' volume scale (rounding the layer count makes the through-thickness ratio
+differ from the in-plane one; the estimator takes varying ratios); ``h = maxh`` for the
+unstructured ``"occ"`` mesh. Step size: the compression per
 step. Each run lives in its own folder and is resumed from its checkpoint, so a finished level is
 reused.
 
