@@ -204,8 +204,9 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
         + " Studies: "
         + ", ".join(f"{s.name} ({s.reference})" for s in STUDIES)
         + ".",
-        epilog="Exit code 0 when every claim held, 1 when a claim failed or a study errored, "
-        "130 when interrupted (rerun with --resume).",
+        epilog="Exit code 0 when every claim held, 1 when a claim failed or is unconverged (an "
+        "FE number without a trustworthy error bar) or a study errored, 130 when interrupted "
+        "(rerun with --resume).",
     )
     p.add_argument(
         "--quick",
@@ -745,8 +746,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="fiberflow",
         description="Flow of discontinuous-fiber-reinforced polymers: orientation, IISO and "
         "tensorial viscosity, squeeze flow, center-gated disk.",
-        epilog="Exit codes: 0 ok, 1 claim failed or study errored, 2 bad usage or case file, "
-        "3 component unavailable, 4 computation failed, 130 interrupted (resumable).",
+        epilog="Exit codes: 0 ok, 1 a claim failed or is unconverged, or a study errored, 2 bad "
+        "usage or case file, 3 component unavailable, 4 computation failed, 130 interrupted "
+        "(resumable).",
     )
     parser.add_argument("--version", action="version", version=f"fiberflow {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
