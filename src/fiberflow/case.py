@@ -838,6 +838,9 @@ class Numerics:
         "auto", "velocity factorization of the iterative solver (auto: PARDISO with mkl)",
         choice("auto", "pardiso", "sparsecholesky"), ("squeeze",),
         toml="solver.factor")  # fmt: skip
+    direct: str = param(
+        "auto", "factorization of the direct solver (auto: PARDISO with mkl, else UMFPACK)",
+        choice("auto", "pardiso", "umfpack"), ("squeeze",), toml="solver.direct")  # fmt: skip
     linear_tol: float = param(1e-10, "relative tolerance of the iterative linear solver",
                               number(0, lo_open=True), CYLINDER,
                               toml="solver.linear_tol")  # fmt: skip

@@ -31,7 +31,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["PardisoCholesky", "PardisoError", "available", "ngsolve_inverse"]
+__all__ = ["FreeDofSolver", "PardisoCholesky", "PardisoError", "PardisoLU", "available",
+           "ngsolve_inverse"]
 
 _ERRORS = {
     -1: "input inconsistent",
@@ -47,6 +48,8 @@ _ERRORS = {
     -11: "read/write error with out-of-core files",
 }
 _MTYPE_SPD = 2
+_MTYPE_SYMMETRIC_INDEFINITE = -2
+_MTYPE_NONSYMMETRIC = 11
 
 
 class PardisoError(RuntimeError):
@@ -88,6 +91,27 @@ def _triangle(M: sp.csr_matrix) -> str | None:
     if np.all(M.indices >= rows):
         return "upper"
     return "lower" if np.all(M.indices <= rows) else None
+
+
+def _pardiso(lib: ctypes.CDLL, pt: NDArray, mtype: int, phase: int, a: NDArray, ia: NDArray,
+             ja: NDArray, iparm: NDArray, b: NDArray, x: NDArray) -> None:
+    """One ``pardiso`` call (one factor, ``maxfct = mnum = 1``); raises :class:`PardisoError`."""
+    err = ctypes.c_int32(0)
+    i32 = ctypes.POINTER(ctypes.c_int32)
+    one = ctypes.c_int32(1)
+    nrhs = ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])
+    lib.pardiso(
+        pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+        ctypes.byref(one), ctypes.byref(one), ctypes.byref(ctypes.c_int32(mtype)),
+        ctypes.byref(ctypes.c_int32(phase)), ctypes.byref(ctypes.c_int32(len(ia) - 1)),
+        a.ctypes.data_as(ctypes.c_void_p), ia.ctypes.data_as(i32),
+        ja.ctypes.data_as(i32), None, ctypes.byref(nrhs),
+        iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(0)),
+        b.ctypes.data_as(ctypes.c_void_p), x.ctypes.data_as(ctypes.c_void_p), ctypes.byref(err),
+    )  # fmt: skip
+    if err.value != 0:
+        what = _ERRORS.get(err.value, "unknown error")
+        raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}: {what}")
 
 
 class PardisoCholesky:
@@ -144,22 +168,8 @@ class PardisoCholesky:
         self.factor_bytes = 1024 * (int(ip[15]) + int(ip[16]))
 
     def _call(self, phase: int, b: NDArray, x: NDArray) -> None:
-        err = ctypes.c_int32(0)
-        i32 = ctypes.POINTER(ctypes.c_int32)
-        one = ctypes.c_int32(1)
-        nrhs = ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])
-        self._lib.pardiso(
-            self._pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-            ctypes.byref(one), ctypes.byref(one), ctypes.byref(ctypes.c_int32(_MTYPE_SPD)),
-            ctypes.byref(ctypes.c_int32(phase)), ctypes.byref(ctypes.c_int32(self.n)),
-            self._a.ctypes.data_as(ctypes.c_void_p), self._ia.ctypes.data_as(i32),
-            self._ja.ctypes.data_as(i32), None, ctypes.byref(nrhs),
-            self._iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(0)),
-            b.ctypes.data_as(ctypes.c_void_p), x.ctypes.data_as(ctypes.c_void_p), ctypes.byref(err),
-        )  # fmt: skip
-        if err.value != 0:
-            what = _ERRORS.get(err.value, "unknown error")
-            raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}: {what}")
+        _pardiso(self._lib, self._pt, _MTYPE_SPD, phase, self._a, self._ia, self._ja,
+                 self._iparm, b, x)  # fmt: skip
 
     def solve(self, b: NDArray) -> NDArray[np.float64]:
         """``M^-1 b`` for ``b`` shaped ``(n,)`` or ``(n, k)``; returns float64."""
@@ -185,6 +195,178 @@ class PardisoCholesky:
             self.release()
         except Exception:  # noqa: BLE001  (interpreter shutdown: nothing left to free)
             pass
+
+
+class PardisoLU:
+    """Direct solver for a sequence of sparse matrices on one pattern: symmetric indefinite
+    (``symmetric=True``: PARDISO matrix type -2, ``L D L^T`` with Bunch-Kaufman pivoting) or
+    real nonsymmetric (type 11, ``L U``).
+
+    The symbolic analysis (METIS ordering, phase 11) runs once, at construction; each
+    :meth:`factor` (phase 22) factors new values on the same pattern and :meth:`solve` (phase
+    33) applies the factor. Saddle-point systems have zero diagonal blocks: scaling and
+    weighted matching (``iparm(11) = iparm(13) = 1``, the settings the oneMKL reference
+    recommends for saddle-point problems; computed in the analysis from ``data``) and pivot
+    perturbation with two automatic steps of iterative refinement where a pivot was perturbed
+    (``iparm(8) = 0``). Check the residual where it matters: :attr:`perturbed` counts the
+    perturbed pivots of the last factorization.
+
+    Parameters
+    ----------
+    indptr, indices: the pattern, zero-based CSR (n, n) with sorted column indices; for
+        ``symmetric`` the upper triangle, every diagonal entry present.
+    data: values for the analysis (the first matrix); call :meth:`factor` to factor them.
+    """
+
+    def __init__(self, indptr: NDArray, indices: NDArray, data: NDArray, *,
+                 symmetric: bool) -> None:  # fmt: skip
+        lib = _library()
+        if lib is None:
+            raise PardisoError("MKL PARDISO is not available: pip install mkl (or fiberflow[fast])")
+        self._lib, self.symmetric = lib, bool(symmetric)
+        self._mtype = _MTYPE_SYMMETRIC_INDEFINITE if symmetric else _MTYPE_NONSYMMETRIC
+        self._ia = np.ascontiguousarray(indptr, dtype=np.int32)
+        self._ja = np.ascontiguousarray(indices, dtype=np.int32)
+        self.n = len(self._ia) - 1
+        if len(self._ja) != self._ia[-1] or len(data) != len(self._ja):
+            raise ValueError(f"inconsistent CSR: indptr ends at {self._ia[-1]}, "
+                             f"{len(self._ja)} indices, {len(data)} values")  # fmt: skip
+        self._a = np.ascontiguousarray(data, dtype=np.float64)
+        self._pt = np.zeros(64, dtype=np.int64)
+        ip = self._iparm = np.zeros(64, dtype=np.int32)
+        ip[0] = 1  # explicit parameters
+        ip[1] = 2  # METIS nested dissection
+        ip[7] = 0  # two steps of iterative refinement where pivots were perturbed
+        ip[9] = 8 if symmetric else 13  # pivot perturbation 1e-8 / 1e-13 (the defaults)
+        ip[10] = 1  # scaling
+        ip[12] = 1  # weighted matching
+        ip[17] = -1  # report nnz of the factor
+        ip[34] = 1  # zero-based indexing
+        self._alive = False
+        z = np.zeros(self.n)
+        t0 = time.perf_counter()
+        self._call(11, z, z)
+        self._alive = True
+        self.analysis_seconds = time.perf_counter() - t0
+        self.seconds = 0.0  # wall time of the last numeric factorization
+        self.perturbed = 0
+        self.factorizations = 0
+
+    def _call(self, phase: int, b: NDArray, x: NDArray) -> None:
+        _pardiso(self._lib, self._pt, self._mtype, phase, self._a, self._ia, self._ja,
+                 self._iparm, b, x)  # fmt: skip
+
+    def factor(self, data: NDArray | None = None) -> None:
+        """Numeric factorization of ``data`` (the pattern's values; ``None``: those given
+        last)."""
+        if not self._alive:
+            raise PardisoError("the factorization was released")
+        if data is not None:
+            if len(data) != len(self._a):
+                raise ValueError(f"{len(data)} values for a pattern of {len(self._a)}")
+            self._a[:] = data
+        t0 = time.perf_counter()
+        z = np.zeros(self.n)
+        self._call(22, z, z)
+        self.seconds = time.perf_counter() - t0
+        self.perturbed = int(self._iparm[13])
+        self.factorizations += 1
+
+    def solve(self, b: NDArray) -> NDArray[np.float64]:
+        """``M^-1 b`` for ``b`` shaped ``(n,)`` or ``(n, k)`` with the last factor."""
+        if not self._alive or self.factorizations == 0:
+            raise PardisoError("no factorization to solve with (released or not factored)")
+        b = np.asarray(b)
+        if b.shape[0] != self.n:
+            raise ValueError(f"right-hand side has {b.shape[0]} rows, the matrix {self.n}")
+        rhs = np.asfortranarray(b, dtype=np.float64)
+        x = np.zeros_like(rhs)
+        self._call(33, rhs, x)
+        return np.ascontiguousarray(x)
+
+    def release(self) -> None:
+        """Free PARDISO's memory (also done when the object is collected)."""
+        if self._alive:
+            self._alive = False
+            z = np.zeros(1)
+            self._call(-1, z, z)
+
+    def __del__(self) -> None:
+        try:
+            self.release()
+        except Exception:  # noqa: BLE001  (interpreter shutdown: nothing left to free)
+            pass
+
+
+class FreeDofSolver:
+    """``mat.Inverse(free)`` of NGSolve matrices on one sparsity pattern, with PARDISO: the
+    solve on the rows and columns where ``free`` is true, zero on the others (the contract of
+    NGSolve's ``Inverse(freedofs)``). The analysis of each matrix type (symmetric or not) is
+    kept while the pattern stays the same; :meth:`factor` factors new values."""
+
+    def __init__(self, free: NDArray[np.bool_]) -> None:
+        self.free = np.nonzero(np.asarray(free, dtype=bool))[0]
+        self.n = len(free)
+        self._pattern: tuple[NDArray, NDArray] | None = None
+        self._solvers: dict[bool, tuple[PardisoLU, NDArray]] = {}
+        self._last: PardisoLU | None = None
+        self.analyses = 0
+
+    def _extract(self, cols: NDArray, ind: NDArray, symmetric: bool
+                 ) -> tuple[NDArray, NDArray, NDArray]:  # fmt: skip
+        """Positions of the free (upper, if ``symmetric``) entries in the stored values and the
+        submatrix's CSR pattern."""
+        sub = np.full(self.n, -1, dtype=np.int64)
+        sub[self.free] = np.arange(len(self.free))
+        rows = np.repeat(np.arange(self.n), np.diff(ind))
+        r, c = sub[rows], sub[cols]
+        keep = (r >= 0) & (c >= 0)
+        if symmetric:
+            keep &= c >= r
+        pos = np.nonzero(keep)[0]
+        r, c = r[pos], c[pos]
+        order = np.lexsort((c, r))
+        pos, r, c = pos[order], r[order], c[order]
+        indptr = np.zeros(len(self.free) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(r, minlength=len(self.free)), out=indptr[1:])
+        if symmetric and np.count_nonzero(r == c) != len(self.free):
+            raise PardisoError("the matrix pattern lacks diagonal entries")
+        return pos, indptr, c
+
+    def factor(self, mat, *, symmetric: bool) -> PardisoLU:
+        """Factor the assembled NGSolve matrix ``mat`` (``symmetric``: its values are)."""
+        vals, cols, ind = (np.asarray(x) for x in mat.CSR())
+        cols, ind = cols.astype(np.int64, copy=False), ind.astype(np.int64, copy=False)
+        if mat.height != self.n:
+            raise ValueError(f"matrix of height {mat.height} for {self.n} dofs")
+        same = self._pattern is not None and np.array_equal(self._pattern[0], ind) and (
+            np.array_equal(self._pattern[1], cols))
+        if not same:
+            self.release()
+            self._pattern = (ind.copy(), cols.copy())
+        if symmetric not in self._solvers:
+            pos, indptr, sub_cols = self._extract(cols, ind, symmetric)
+            lu = PardisoLU(indptr, sub_cols, vals[pos], symmetric=symmetric)
+            self._solvers[symmetric] = (lu, pos)
+            self.analyses += 1
+        lu, pos = self._solvers[symmetric]
+        lu.factor(vals[pos])
+        self._last = lu
+        return lu
+
+    def solve(self, b: NDArray) -> NDArray[np.float64]:
+        """The solution with the last factor: zero on the dofs that are not free."""
+        if self._last is None:
+            raise PardisoError("no factorization to solve with")
+        x = np.zeros(self.n)
+        x[self.free] = self._last.solve(np.asarray(b)[self.free])
+        return x
+
+    def release(self) -> None:
+        """Free every factor and analysis."""
+        for lu, _ in self._solvers.values():
+            lu.release()
+        self._solvers, self._last, self._pattern = {}, None, None
 
 
 @lru_cache(maxsize=1)

@@ -18,7 +18,12 @@ from the boundary conditions. Taylor-Hood stability: Boffi (1997), SIAM J. Numer
 
 Solvers:
 
-* ``"direct"``: UMFPACK on the whole saddle-point matrix (also for a non-symmetric Newton tangent).
+* ``"direct"``: a sparse LU or ``L D L^T`` of the whole saddle-point matrix (also for a
+  non-symmetric Newton tangent): MKL PARDISO when the ``mkl`` wheel is installed (``direct=``;
+  :class:`~fiberflow.fem.pardiso.FreeDofSolver`: the symbolic analysis once per sparsity
+  pattern, which the mesh topology fixes for a whole run, a numeric factorization per matrix;
+  symmetric indefinite for a symmetric viscosity, nonsymmetric for a Newton tangent), NGSolve's
+  UMFPACK otherwise.
 * ``"iterative"``: block-diagonal preconditioned MinRes (Silvester & Wathen 1994, SIAM J. Numer.
   Anal. 31:1352) with a sparse-Cholesky velocity block and the pressure mass matrix weighted by
   ``1 / (2 eta_e + gamma)`` (element-wise effective viscosity); it needs a symmetric viscosity
@@ -49,6 +54,13 @@ __all__ = ["COUPLING_BONUS_ORDER", "MEAN_BONUS_ORDER", "PLANE", "SolveInfo", "St
            "SolverError", "mandel_strain", "mandel_strain_2d"]
 
 SQ2 = float(np.sqrt(2.0))
+#: ``2 Idev`` as a 6x6 Mandel matrix: ``2 (I - 1 1^T / 3)`` on the normal components, 2 on the
+#: shear ones.
+ISO_DEV = np.diag([2.0] * 6)
+ISO_DEV[:3, :3] -= 2.0 / 3.0
+#: ``Vm`` counts as isotropic (:meth:`StokesSolver.set_viscosity`) within this fraction of its
+#: largest entry: round-off of the models' ``2 eta Idev`` (a few ulps).
+ISO_TOL = 1e-14
 #: Mandel rows/columns of the in-plane components (11, 22, 12) of a 6x6 Mandel matrix.
 PLANE = np.array([0, 1, 5])
 #: Above this many DOFs ``solver="auto"`` picks the iterative solver.
@@ -121,6 +133,8 @@ class StokesSolver:
         :data:`AUTO_DIRECT_MAX_DOFS`).
     factor: the iterative solver's velocity-block factorization: ``"pardiso"`` (MKL, needs the
         ``mkl`` wheel), ``"sparsecholesky"`` (NGSolve) or ``"auto"`` (PARDISO when available).
+    direct: the direct solver's factorization: ``"pardiso"`` (MKL), ``"umfpack"`` (NGSolve) or
+        ``"auto"`` (PARDISO when available); serial runs (under MPI ``"masterinverse"``).
     """
 
     def __init__(
@@ -137,6 +151,7 @@ class StokesSolver:
         rebuild_iterations: int = 40,
         threads: bool = True,
         factor: str = "auto",
+        direct: str = "auto",
     ) -> None:
         from ngsolve import H1, L2, GridFunction, VectorH1
 
@@ -166,6 +181,8 @@ class StokesSolver:
         # ``factor=`` applies to serial runs; under MPI the blocks are gathered (masterinverse)
         kind = _factor_kind(factor)
         self.factor = self._block_inverse() if self.parallel else kind
+        self.direct = "masterinverse" if self.parallel else _direct_kind(direct)
+        self._lu: pardiso.FreeDofSolver | None = None  # the PARDISO direct solver, kept
         self._pre = self._Ainv = None  # cached preconditioner and its velocity factor
         self._lifts: dict = {}
         self.loads: list = []  # LinearForms on X added to the right-hand side (mold contact)
@@ -210,6 +227,8 @@ class StokesSolver:
             form += fric
         self.a = BilinearForm(self.X, symmetric=False)
         self.a += form
+        self._a_terms = len(self.a.integrators)  # more: terms added (mold contact), no a_iso
+        self._iso_forms(fric)
         # separate blocks for the iterative solver
         uu, vv = self.V.TnT()
         pp, qq = self.Q.TnT()
@@ -230,12 +249,47 @@ class StokesSolver:
         self.m_p = BilinearForm(self.Q, symmetric=True)
         self.m_p += (1.0 / (tr + self.gamma)) * pp * qq * dx
 
+    def _iso_forms(self, fric) -> None:
+        """The compound form of an isotropic viscosity ``V_e = 2 eta_e Idev`` (IISO's secant,
+        paper eq. 7; Newtonian): ``2 eta_e (eps(u) : eps(v) - div u div v / 3)`` (plane strain
+        too: ``eps_33 = 0``), the same matrix as the Mandel form with ``V_e``, from one scalar
+        per element instead of 36 components: about 1/3 of the assembly time (measured,
+        ``benchmarks/paper_fem.py``). Used where :meth:`set_viscosity` finds ``Vm`` isotropic."""
+        from ngsolve import L2, BilinearForm, Grad, GridFunction, InnerProduct, div, dx
+
+        self.eta_iso = GridFunction(L2(self.mesh, order=0))
+        (u, p), (v, q) = self.X.TnT()
+        Eu, Ev = Grad(u), Grad(v)
+        Eu, Ev = 0.5 * (Eu + Eu.trans), 0.5 * (Ev + Ev.trans)
+        a_iso = 2.0 * self.eta_iso * (InnerProduct(Eu, Ev) - div(u) * div(v) / 3.0) + (
+            self.gamma * div(u) * div(v) - p * div(v) - q * div(u))  # fmt: skip
+        self.a_iso = BilinearForm(self.X, symmetric=False)
+        self.a_iso += a_iso.Compile() * dx
+        if fric is not None:
+            self.a_iso += fric
+        self.isotropic = False  # whether the viscosity last set is 2 eta_e Idev
+
+    @property
+    def form(self):
+        """The compound bilinear form of the current viscosity: :attr:`a_iso` for an isotropic
+        one (unless terms were added to :attr:`a`), :attr:`a` otherwise."""
+        if self.isotropic and len(self.a.integrators) == self._a_terms:
+            return self.a_iso
+        return self.a
+
     def set_viscosity(self, Vm: NDArray[np.float64]) -> None:
         """Store per-element Mandel viscosity matrices ``Vm`` shaped ``(ne, 6, 6)`` (Pa s); a
         plane-strain solver keeps their in-plane block (11, 22, 12)."""
         Vm = np.asarray(Vm, dtype=float)
         if Vm.shape != (self.mesh.ne, 6, 6):
             raise ValueError(f"Vm must have shape ({self.mesh.ne}, 6, 6), got {Vm.shape}")
+        eta = Vm[:, 5, 5] / 2.0  # 2 eta Idev has 2 eta at (12, 12) in Mandel
+        dev = ISO_DEV[None] * eta[:, None, None]
+        scale = float(np.abs(Vm).max()) if len(Vm) else 0.0
+        self.isotropic = not self.parallel and bool(
+            np.abs(Vm - dev).max(initial=0.0) <= ISO_TOL * scale)  # fmt: skip
+        if self.isotropic:
+            self.eta_iso.vec.FV().NumPy()[:] = eta
         if self.dim == 2:
             Vm = Vm[:, PLANE[:, None], PLANE[None, :]]
         self.visc.vec.FV().NumPy()[:] = np.ascontiguousarray(Vm).reshape(-1)
@@ -370,7 +424,7 @@ class StokesSolver:
         t0 = time.perf_counter()
         r = self.up.vec.CreateVector()
         with self._tasks():
-            self.a.Apply(self.up.vec, r)
+            self.form.Apply(self.up.vec, r)
             for f in self.loads:  # r = K x - f
                 f.Assemble()
                 r.data -= f.vec
@@ -399,7 +453,7 @@ class StokesSolver:
             r.Cumulate()
         with self._tasks():
             if assemble and (self.solver == "direct" or self.parallel):
-                self.a.Assemble()  # under MPI MinRes runs on the assembled distributed matrix
+                self.form.Assemble()  # under MPI MinRes runs on the assembled distributed matrix
                 if coupling is not None:
                     self._add_blocks(*coupling)
             elif assemble:  # the serial iterative path applies K block-wise (see _operator)
@@ -408,9 +462,7 @@ class StokesSolver:
         ta = time.perf_counter() - t0 + self._assembly_seconds
         t1 = time.perf_counter()
         if self.solver == "direct":
-            with self._tasks():
-                inv = self.a.mat.Inverse(self.X.FreeDofs(), inverse=self._direct_inverse())
-                dx_ = (inv * r).Evaluate()
+            dx_ = self._direct_solve(r, symmetric=coupling is None and self.symmetric_viscosity)
             info = SolveInfo(1, 0.0, ta, True, "direct", [1])
         else:
             dx_, info = self._iterative(r)
@@ -559,9 +611,10 @@ class StokesSolver:
         """Add element blocks ``P`` (ne, nd, nd) on the velocity ``dofs`` to the assembled
         compound matrix (its pattern holds every element's velocity couplings; velocity dofs
         come first in the compound numbering). The positions are computed once per mesh."""
-        mat = self.a.mat.local_mat if self.parallel else self.a.mat
+        mat = self.form.mat.local_mat if self.parallel else self.form.mat
         vals = mat.AsVector().FV().NumPy()  # the stored values, in place
-        pos = self._tangent.get("pos")
+        key = ("pos", id(self.form))  # a and a_iso: each its own matrix
+        pos = self._tangent.get(key)
         if pos is None or pos.shape != P.shape:
             _, cols, ind = (np.asarray(x) for x in mat.CSR())
             n = np.int64(len(ind) - 1)
@@ -572,7 +625,7 @@ class StokesSolver:
             if not np.array_equal(keys[np.minimum(pos, len(keys) - 1)], want):
                 raise SolverError("coupling blocks outside the matrix pattern")
             pos = pos.reshape(P.shape)
-            self._tangent["pos"] = pos
+            self._tangent[key] = pos
         vals += np.bincount(pos.ravel(), weights=P.ravel(), minlength=len(vals))
 
     # ------------------------------------------------------------------------------- iterative
@@ -638,6 +691,23 @@ class StokesSolver:
         self._pre = self._Ainv = None
 
     # -------------------------------------------------------------------- MPI (distributed mesh)
+    def _direct_solve(self, r, *, symmetric: bool):
+        """``K^-1 r`` on the free dofs (zero on the Dirichlet dofs) with the assembled matrix:
+        PARDISO (:attr:`direct`; ``symmetric``: the matrix is, type -2, else 11) or NGSolve's
+        ``Inverse(freedofs)`` (:meth:`_direct_inverse`)."""
+        if self.direct != "pardiso":
+            with self._tasks():
+                inv = self.form.mat.Inverse(self.X.FreeDofs(), inverse=self._direct_inverse())
+                return (inv * r).Evaluate()
+        if self._lu is None:
+            fd = self.X.FreeDofs()  # the dofs of NGSolve's Inverse(freedofs)
+            self._lu = pardiso.FreeDofSolver(np.fromiter((fd[i] for i in range(len(fd))),
+                                                         dtype=bool, count=len(fd)))
+        self._lu.factor(self.form.mat, symmetric=symmetric)
+        dx_ = r.CreateVector()
+        dx_.FV().NumPy()[:] = self._lu.solve(r.FV().NumPy())
+        return dx_
+
     def _direct_inverse(self) -> str:
         """UMFPACK in serial runs; under MPI ``"masterinverse"``: NGSolve gathers the matrix to
         rank 0 and factors it there with its sparse direct solver, so the distributed run solves
@@ -655,6 +725,17 @@ class StokesSolver:
         ok = bool(np.all(np.isfinite(vec.FV().NumPy())))
         return bool(self.mesh.comm.Min(float(ok)) > 0.5) if self.parallel else ok
 
+
+
+def _direct_kind(direct: str) -> str:
+    """Resolve ``direct=`` (``"auto"``: PARDISO when MKL is installed)."""
+    if direct not in ("auto", "pardiso", "umfpack"):
+        raise ValueError(f"direct must be 'auto', 'pardiso' or 'umfpack', got {direct!r}")
+    if direct == "auto":
+        return "pardiso" if pardiso.available() else "umfpack"
+    if direct == "pardiso" and not pardiso.available():
+        raise ValueError("direct='pardiso' needs MKL: pip install mkl (or fiberflow[fast])")
+    return direct
 
 
 def _factor_kind(factor: str) -> str:
