@@ -7,9 +7,14 @@ Folgar-Tucker ``xi = 1``, ``C_I = 0.01``, IBOF. Usage::
     python benchmarks/paper_fem.py --out runs/paper          # all four, results in runs/paper/*
     python benchmarks/paper_fem.py --only iiso/noslip --maxh 2
     python benchmarks/paper_fem.py --only iiso/noslip --baseline anderson   # against Picard
+    python benchmarks/paper_fem.py --baseline previous     # against the solver before PARDISO
 
-``--baseline METHOD`` runs each case a second time with ``nonlinear=METHOD`` (e.g. the
-Anderson-accelerated Picard iteration) and prints both with the ratios of time and solves.
+``--baseline B`` runs each case a second time and prints both with the ratios of time and
+solves and the difference of the final force: ``B`` a nonlinear method (``nonlinear=B``, e.g.
+the Anderson-accelerated Picard iteration), ``umfpack`` (the direct solve with UMFPACK instead
+of MKL PARDISO) or ``previous`` (UMFPACK, the Mandel form also for an isotropic viscosity and
+the cold-step switch of before: the engine as it was before issue 15). Times are wall clock and
+CPU (all threads of the process: MKL runs two) per run; on a shared machine compare the CPU.
 
 Each run writes ``results.json``, ``checkpoint.npz`` and a VTU series (``vtk/squeeze.pvd``) into
 its own folder; ``summary.json`` collects the final numbers and run times.
@@ -18,12 +23,15 @@ its own folder; ``summary.json`` collects the final numbers and run times.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fiberflow.fem import nonlinear, stokes
 from fiberflow.fem.output import atomic_write_json
 from fiberflow.fem.squeeze import FEResult, paper_A0, simulate
 
@@ -38,9 +46,28 @@ PAPER_CASES: dict[tuple[str, str], dict[str, Any]] = {
 }
 
 
-def _summary(r: FEResult, seconds: float) -> dict[str, Any]:
+#: The engine's settings before issue 15 (``--baseline previous``): module constants.
+PREVIOUS: dict[tuple[Any, str], Any] = {
+    (stokes, "ISO_TOL"): -1.0,  # no viscosity counts as isotropic: the Mandel form always
+}
+
+
+@contextlib.contextmanager
+def _patched(values: dict[tuple[Any, str], Any]) -> Iterator[None]:
+    saved = {key: getattr(*key) for key in values}
+    try:
+        for (mod, name), v in values.items():
+            setattr(mod, name, v)
+        yield
+    finally:
+        for (mod, name), v in saved.items():
+            setattr(mod, name, v)
+
+
+def _summary(r: FEResult, seconds: float, cpu: float) -> dict[str, Any]:
     return {
         "seconds": seconds,
+        "cpu_seconds": cpu,
         "ndof": r.info.get("ndof"),
         "steps": len(r.compression) - 1,
         "solves": int(np.sum(r.iterations)),
@@ -70,10 +97,10 @@ def paper_runs(
         if only and name not in only:
             continue
         folder = None if out is None else Path(out) / f"{model}_{bc}"
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = simulate(paper_A0(), model, beta=99.0, bc=bc, out=folder, progress=progress,
                      **{**kw, **overrides})  # fmt: skip
-        summary[name] = _summary(r, time.perf_counter() - t0)
+        summary[name] = _summary(r, time.perf_counter() - t0, time.process_time() - c0)
         if out is not None:
             atomic_write_json(Path(out) / "summary.json", summary)
     return summary
@@ -89,7 +116,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--nl-tol", type=float, default=None)
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--baseline", default=None,
-                   help="also run with this nonlinear method (e.g. anderson) and compare")
+                   help="also run with this nonlinear method (e.g. anderson), with umfpack, or "
+                        "as before issue 15 (previous), and compare")
     a = p.parse_args(argv)
     over: dict[str, Any] = {"solver": a.solver}
     if a.maxh is not None:
@@ -102,22 +130,35 @@ def main(argv: list[str] | None = None) -> None:
     _print(s, "")
     if a.baseline is not None:
         out = None if a.out is None else f"{a.out}_{a.baseline}"
-        b = paper_runs(out, only=a.only, progress=not a.no_progress,
-                       **{**over, "nonlinear": a.baseline})  # fmt: skip
+        if a.baseline in ("umfpack", "previous"):
+            kw, patch = {"direct": "umfpack"}, PREVIOUS if a.baseline == "previous" else {}
+        else:
+            kw, patch = {"nonlinear": a.baseline}, {}
+        with _patched(patch):
+            b = paper_runs(out, only=a.only, progress=not a.no_progress, **{**over, **kw})
         _print(b, f" [{a.baseline}]")
         for name, v in s.items():
             w = b[name]
-            print(f"{name:18s} time {w['seconds'] / v['seconds']:.2f}x  solves "
+            print(f"{name:18s} time {w['seconds'] / v['seconds']:.2f}x  CPU "
+                  f"{w['cpu_seconds'] / v['cpu_seconds']:.2f}x  solves "
                   f"{w['solves'] / v['solves']:.2f}x  fewer than {a.baseline}; F_end differs "
-                  f"{abs(v['force_N_final'] / w['force_N_final'] - 1):.1e}")  # fmt: skip
+                  f"{abs(v['force_N_final'] / w['force_N_final'] - 1):.1e}, axis ratio "
+                  f"{abs(v['axis_ratio'] / w['axis_ratio'] - 1):.1e}")  # fmt: skip
+        print(f"total time {_total(b, 'seconds') / _total(s, 'seconds'):.2f}x  CPU "
+              f"{_total(b, 'cpu_seconds') / _total(s, 'cpu_seconds'):.2f}x  fewer than "
+              f"{a.baseline}")  # fmt: skip
+
+
+def _total(s: dict[str, Any], key: str) -> float:
+    return sum(v[key] for v in s.values())
 
 
 def _print(s: dict[str, Any], tag: str) -> None:
     for name, v in s.items():
-        print(f"{name + tag:18s} {v['seconds']:8.1f} s  ndof {v['ndof']:7d}  solves "
-              f"{v['solves']:4d} ({v['solves_per_step']:.2f}/step)  ratio {v['axis_ratio']:.4f}  "
+        print(f"{name + tag:18s} {v['seconds']:8.1f} s  CPU {v['cpu_seconds']:7.1f} s  ndof "
+              f"{v['ndof']:7d}  solves {v['solves']:4d} ({v['solves_per_step']:.2f}/step)  ratio {v['axis_ratio']:.4f}  "
               f"F_end {v['force_N_final']:.4g} N  vol.err {v['volume_error']:.1e}")  # fmt: skip
-    print(f"total{tag} {sum(v['seconds'] for v in s.values()):.1f} s")
+    print(f"total{tag} {_total(s, 'seconds'):.1f} s  CPU {_total(s, 'cpu_seconds'):.1f} s")
 
 
 if __name__ == "__main__":

@@ -133,7 +133,8 @@ def _saddle(n: int = 300, m: int = 60, seed: int = 1, skew: float = 0.0) -> sp.c
 def test_lu_matches_superlu_and_refactors_on_the_pattern(symmetric):
     """PardisoLU (types -2 and 11) against SuperLU on a saddle-point matrix with a zero
     block; a second matrix with other values on the same pattern is factored without a new
-    analysis. Tolerance 1e-10: the condition number is about 1e4, round-off 1e-12."""
+    analysis (the nonsymmetric one: one more, with matching, see below). Tolerance 1e-10: the
+    condition number is about 1e4, round-off 1e-12."""
     M = _saddle(skew=0.0 if symmetric else 0.3)
     M2 = M.copy()  # other values on the pattern, symmetric where M is: (1 + f_i + f_j) M_ij
     f = 0.5 * np.random.default_rng(5).random(M.shape[0])
@@ -147,7 +148,11 @@ def test_lu_matches_superlu_and_refactors_on_the_pattern(symmetric):
         lu.factor(P.data)
         x, ref = lu.solve(b), spsolve(A.tocsc(), b)
         np.testing.assert_allclose(x, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
-    assert lu.factorizations == 2
+        assert lu.backward_error(b, x) < 1e-14  # round-off (observed 2e-17)
+    # this nonsymmetric matrix perturbs pivots beyond repair by refinement (backward error
+    # 1e-6): the solve analyzed it again with weighted matching
+    assert lu.matching == (not symmetric)
+    assert lu.factorizations == (2 if symmetric else 3)
     lu.release()
     with pytest.raises(pardiso.PardisoError, match="released"):
         lu.factor()

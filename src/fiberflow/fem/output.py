@@ -158,6 +158,8 @@ def jsonable(x: Any) -> Any:
     if isinstance(x, list | tuple):
         return [jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
+        if x.dtype.kind in "iub" or (x.dtype.kind == "f" and np.isfinite(x).all()):
+            return x.tolist()  # plain floats and ints already: no walk over the elements
         return jsonable(x.tolist())
     if isinstance(x, np.floating | float):
         return float(x) if np.isfinite(x) else None
@@ -167,8 +169,18 @@ def jsonable(x: Any) -> Any:
 
 
 def atomic_write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` (numpy arrays allowed; NaN -> null) as JSON, atomically."""
-    atomic_write_bytes(path, json.dumps(jsonable(obj), indent=1).encode())
+    """Write ``obj`` (numpy arrays allowed; NaN -> null) as JSON, atomically: dictionaries one
+    key a line, indented; everything else on the key's line (json's C encoder: ``indent=``
+    would take the pure-Python one, 10x slower on the per-step histories)."""
+    atomic_write_bytes(path, _dumps(jsonable(obj)).encode())
+
+
+def _dumps(x: Any, level: int = 0) -> str:
+    if isinstance(x, dict) and x:
+        pad = " " * (level + 1)
+        items = (f"{pad}{json.dumps(k)}: {_dumps(v, level + 1)}" for k, v in x.items())
+        return "{\n" + ",\n".join(items) + "\n" + " " * level + "}"
+    return json.dumps(x)
 
 
 def save_checkpoint(path: Path, arrays: dict[str, Array], meta: dict[str, Any]) -> None:

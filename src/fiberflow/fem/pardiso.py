@@ -50,6 +50,10 @@ _ERRORS = {
 _MTYPE_SPD = 2
 _MTYPE_SYMMETRIC_INDEFINITE = -2
 _MTYPE_NONSYMMETRIC = 11
+#: Largest backward error of a :class:`PardisoLU` solve after perturbed pivots before the
+#: analysis is repeated with weighted matching (round-off is ~1e-16; perturbation 1e-8 with
+#: two refinement steps gave ~1e-6 on a random saddle-point matrix, tests/test_pardiso.py).
+BACKWARD_TOL = 1e-12
 
 
 class PardisoError(RuntimeError):
@@ -204,12 +208,14 @@ class PardisoLU:
 
     The symbolic analysis (METIS ordering, phase 11) runs once, at construction; each
     :meth:`factor` (phase 22) factors new values on the same pattern and :meth:`solve` (phase
-    33) applies the factor. Saddle-point systems have zero diagonal blocks: scaling and
-    weighted matching (``iparm(11) = iparm(13) = 1``, the settings the oneMKL reference
-    recommends for saddle-point problems; computed in the analysis from ``data``) and pivot
-    perturbation with two automatic steps of iterative refinement where a pivot was perturbed
-    (``iparm(8) = 0``). Check the residual where it matters: :attr:`perturbed` counts the
-    perturbed pivots of the last factorization.
+    33) applies the factor. The analysis reads the pattern only (no scaling, no weighted
+    matching), so a factor does not depend on which matrix was analyzed first: a resumed run
+    factors as the uninterrupted one. Pivots are perturbed where needed (``iparm(10)``) with
+    two automatic steps of iterative refinement (``iparm(8) = 0``); where pivots were perturbed
+    :meth:`solve` checks the backward error and, above :data:`BACKWARD_TOL`, analyzes again
+    with scaling and weighted matching (``iparm(11) = iparm(13) = 1``, the oneMKL reference's
+    settings for saddle-point problems; computed from the values) and solves again. On the
+    Taylor-Hood systems of the squeeze no pivot was perturbed (measured).
 
     Parameters
     ----------
@@ -232,25 +238,30 @@ class PardisoLU:
             raise ValueError(f"inconsistent CSR: indptr ends at {self._ia[-1]}, "
                              f"{len(self._ja)} indices, {len(data)} values")  # fmt: skip
         self._a = np.ascontiguousarray(data, dtype=np.float64)
+        self._alive = False
+        self._analyze(matching=False)
+        self.seconds = 0.0  # wall time of the last numeric factorization
+        self.perturbed = 0
+        self.factorizations = 0
+
+    def _analyze(self, *, matching: bool) -> None:
+        self.release()
+        symmetric = self.symmetric
+        self.matching = matching
         self._pt = np.zeros(64, dtype=np.int64)
         ip = self._iparm = np.zeros(64, dtype=np.int32)
         ip[0] = 1  # explicit parameters
         ip[1] = 2  # METIS nested dissection
         ip[7] = 0  # two steps of iterative refinement where pivots were perturbed
         ip[9] = 8 if symmetric else 13  # pivot perturbation 1e-8 / 1e-13 (the defaults)
-        ip[10] = 1  # scaling
-        ip[12] = 1  # weighted matching
+        ip[10] = ip[12] = int(matching)  # scaling and weighted matching (from the values)
         ip[17] = -1  # report nnz of the factor
         ip[34] = 1  # zero-based indexing
-        self._alive = False
         z = np.zeros(self.n)
         t0 = time.perf_counter()
         self._call(11, z, z)
         self._alive = True
         self.analysis_seconds = time.perf_counter() - t0
-        self.seconds = 0.0  # wall time of the last numeric factorization
-        self.perturbed = 0
-        self.factorizations = 0
 
     def _call(self, phase: int, b: NDArray, x: NDArray) -> None:
         _pardiso(self._lib, self._pt, self._mtype, phase, self._a, self._ia, self._ja,
@@ -282,7 +293,31 @@ class PardisoLU:
         rhs = np.asfortranarray(b, dtype=np.float64)
         x = np.zeros_like(rhs)
         self._call(33, rhs, x)
+        if self.perturbed and self.backward_error(rhs, x) > BACKWARD_TOL:
+            if self.matching:
+                raise PardisoError(f"PARDISO: backward error {self.backward_error(rhs, x):.1e} "
+                                   f"after {self.perturbed} perturbed pivots")  # fmt: skip
+            self._analyze(matching=True)
+            self.factor()
+            return self.solve(b)
         return np.ascontiguousarray(x)
+
+    def matrix(self) -> sp.csr_matrix:
+        """The matrix last factored (the upper triangle of a symmetric one), no copy."""
+        return sp.csr_matrix((self._a, self._ja, self._ia), shape=(self.n, self.n))
+
+    def backward_error(self, b: NDArray, x: NDArray) -> float:
+        """Normwise backward error ``|b - M x| / (|M| |x| + |b|)`` (maximum norms) of ``x``."""
+        U = self.matrix()
+        Mx = U @ x
+        if self.symmetric:
+            Mx += U.T @ x - U.diagonal().reshape(-1, *([1] * (x.ndim - 1))) * x
+            Mabs = abs(U) + abs(U).T
+        else:
+            Mabs = abs(U)
+        scale = float(abs(Mabs).sum(axis=1).max()) * float(np.abs(x).max()) + float(
+            np.abs(b).max())  # fmt: skip
+        return float(np.abs(b - Mx).max()) / scale if scale > 0 else 0.0
 
     def release(self) -> None:
         """Free PARDISO's memory (also done when the object is collected)."""
