@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from fiberflow.fem import nonlinear, stokes
+from fiberflow.fem import stokes
 from fiberflow.fem.output import atomic_write_json
 from fiberflow.fem.squeeze import FEResult, paper_A0, simulate
 
@@ -48,7 +48,7 @@ PAPER_CASES: dict[tuple[str, str], dict[str, Any]] = {
 
 #: The engine's settings before issue 15 (``--baseline previous``): module constants.
 PREVIOUS: dict[tuple[Any, str], Any] = {
-    (stokes, "ISO_TOL"): -1.0,  # no viscosity counts as isotropic: the Mandel form always
+    (stokes, "ISO_TOL"): -1.0,  # nothing counts as isotropic: the Mandel forms always
 }
 
 
@@ -156,8 +156,9 @@ def _total(s: dict[str, Any], key: str) -> float:
 def _print(s: dict[str, Any], tag: str) -> None:
     for name, v in s.items():
         print(f"{name + tag:18s} {v['seconds']:8.1f} s  CPU {v['cpu_seconds']:7.1f} s  ndof "
-              f"{v['ndof']:7d}  solves {v['solves']:4d} ({v['solves_per_step']:.2f}/step)  ratio {v['axis_ratio']:.4f}  "
-              f"F_end {v['force_N_final']:.4g} N  vol.err {v['volume_error']:.1e}")  # fmt: skip
+              f"{v['ndof']:7d}  solves {v['solves']:4d} ({v['solves_per_step']:.2f}/step)  "
+              f"ratio {v['axis_ratio']:.4f}  F_end {v['force_N_final']:.4g} N  "
+              f"vol.err {v['volume_error']:.1e}")  # fmt: skip
     print(f"total{tag} {_total(s, 'seconds'):.1f} s  CPU {_total(s, 'cpu_seconds'):.1f} s")
 
 

@@ -234,3 +234,23 @@ def test_drive_speed_change_scales_the_guess(flow):
     S.up.vec.FV().NumPy()[:] = x0
     assert NonlinearIteration("auto").exact_newton(S)  # serial, direct
     assert not NonlinearIteration("anderson").exact_newton(S)
+
+
+def test_isotropic_scalar_rows_match_the_field_form(flow):
+    """For ``V0 = 2 Idev`` (IISO) the coupling rows come from a form without the 36-component
+    ``V0`` field; on the curved mesh they equal the field form's rows to round-off (1e-13 of
+    the largest: the same products summed in another order)."""
+    from fiberflow.fem.stokes import ISO_DEV
+
+    fl, _ = flow
+    S = fl.S
+    V0 = np.broadcast_to(ISO_DEV, (fl.ne, 6, 6)).copy()
+    dofs, c = S._scalar_rows(V0)
+    f = S._tangent_forms()
+    f["gV0"].vec.FV().NumPy()[:] = V0.reshape(-1)
+    dofs_ref, c_ref = S._element_rows(f["scalar"], nm=1)
+    assert np.array_equal(dofs, dofs_ref)
+    np.testing.assert_allclose(c, c_ref[:, 0, :], rtol=0, atol=1e-13 * np.abs(c_ref).max())
+    V0[0, 0, 1] += 1e-6  # not 2 Idev: the field form
+    _, c2 = S._scalar_rows(V0)
+    assert not np.array_equal(c2, c)

@@ -274,8 +274,9 @@ def squeeze_flow(cm: CylinderMesh, law: ElementLaw, *, bc: str, update: Callable
                  flow_class: Callable[..., LagrangianFlow] = LagrangianFlow,
                  **solver: Any) -> LagrangianFlow:  # fmt: skip
     """The Lagrangian flow of a squeeze on ``cm``: plates, curved side, solver options
-    (``graddiv``, ``solver``, ``tol``, ``factor``); slip and friction plates get the tangential
-    penalty ``kappa = friction * eta_ref / height`` that removes the in-plane rigid modes."""
+    (``graddiv``, ``solver``, ``tol``, ``factor``, ``direct``); slip and friction plates get the
+    tangential penalty ``kappa = friction * eta_ref / height`` that removes the in-plane rigid
+    modes."""
     kappa = friction * eta_ref / cm.height if bc != "noslip" else 0.0
     conditions = plate_conditions(cm, bc, kappa, k_plates)
     flow = flow_class(cm.mesh, conditions, law, dim=3, orientation=update,
@@ -357,7 +358,7 @@ def simulate(A0: ArrayLike, model: Any = None, **kwargs: Any) -> FEResult:
         fraction of the run (``ramp=0``: constant speed, as the analytical solution).
     orientation_model: a name of :data:`fiberflow.orientation.MODELS`; ``orientation_step`` a
         replacement for :func:`fiberflow.orientation.step` (same signature).
-    solver, factor, graddiv, linear_tol: the linear solver (:class:`~.stokes.StokesSolver`);
+    solver, factor, direct, graddiv, linear_tol: the linear solver (:class:`~.stokes.StokesSolver`);
         friction: the slip plates' tangential friction ``kappa = friction * eta / height``.
     nl_tol, max_nonlinear, picard_steps, nonlinear: the nonlinear iteration
         (:mod:`fiberflow.fem.nonlinear`: ``"auto"``, ``"newton"``, ``"anderson"``, ``"picard"``,

@@ -485,7 +485,7 @@ class StokesSolver:
         """The forms of the mean-strain map and of the coupling (built once, compiled)."""
         if "mean" in self._tangent:
             return self._tangent
-        from ngsolve import L2, BilinearForm, FESpace, GridFunction, InnerProduct, dx
+        from ngsolve import L2, BilinearForm, FESpace, Grad, GridFunction, InnerProduct, Trace, dx
 
         nm = self.nm
         Wc = FESpace([L2(self.mesh, order=0)] * nm)  # row m * ne + K: component m, element K
@@ -505,7 +505,15 @@ class StokesSolver:
         V0e = gV0.Reshape((nm, nm)) * self.strain(self.up.components[0])
         scalar = BilinearForm(trialspace=self.V, testspace=W)
         scalar += (w * InnerProduct(V0e, e)).Compile() * dx(bonus_intorder=COUPLING_BONUS_ORDER)
-        self._tangent.update(mean=mean, coupling=coup, gN=gN, scalar=scalar, gV0=gV0)
+        # the same for V0 = 2 Idev in every element (IISO), without the 36-component field:
+        # 2 (eps(u) : eps(phi) - div u div phi / 3), cf. _iso_forms
+        Gu, Gt = Grad(self.up.components[0]), Grad(uu)
+        Eu, Et = 0.5 * (Gu + Gu.trans), 0.5 * (Gt + Gt.trans)
+        iso = 2.0 * (InnerProduct(Eu, Et) - Trace(Gu) * Trace(Gt) / 3.0)
+        scalar_iso = BilinearForm(trialspace=self.V, testspace=W)
+        scalar_iso += (w * iso).Compile() * dx(bonus_intorder=COUPLING_BONUS_ORDER)
+        self._tangent.update(mean=mean, coupling=coup, gN=gN, scalar=scalar, gV0=gV0,
+                             scalar_iso=scalar_iso)  # fmt: skip
         return self._tangent
 
     def _element_rows(self, form, nm: int | None = None) -> tuple[NDArray, NDArray]:
@@ -580,6 +588,10 @@ class StokesSolver:
         if self.dim == 2:
             V0 = V0[:, PLANE[:, None], PLANE[None, :]]
         f = self._tangent_forms()
+        if np.abs(V0 - ISO_DEV[None] if self.dim == 3 else V0 - ISO_DEV[PLANE[:, None], PLANE]
+                  ).max(initial=0.0) <= ISO_TOL * 2.0:  # fmt: skip
+            dofs, c = self._element_rows(f["scalar_iso"], nm=1)  # V0 = 2 Idev: no V0 field
+            return dofs, c[:, 0, :]
         f["gV0"].vec.FV().NumPy()[:] = np.ascontiguousarray(V0).reshape(-1)
         dofs, c = self._element_rows(f["scalar"], nm=1)
         return dofs, c[:, 0, :]
