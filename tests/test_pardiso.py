@@ -281,3 +281,21 @@ def test_isotropic_form_is_the_mandel_form():
     Vm[3, 5, 5] *= 1.0 + 1e-10  # one element off by more than round-off
     S.set_viscosity(Vm)
     assert not S.isotropic and S.form is S.a
+
+
+@needs_mkl
+def test_coarse_noslip_iiso_run_pardiso_equals_umfpack():
+    """A whole coarse no-slip IISO run (exact Newton: nonsymmetric tangents, symmetric Picard
+    solves) with PARDISO and with UMFPACK: the same solves per step and the same forces and
+    orientations to 1e-8 relative (the nonlinear tolerance is 1e-4; the solvers differ by
+    round-off: observed 1e-15 in the force, 2e-16 in A)."""
+    pytest.importorskip("ngsolve")
+    from fiberflow.fem import paper_A0, simulate
+
+    kw = dict(model="iiso", eta=1e5, beta=99.0, bc="noslip", compression=0.04, maxh=15.0,
+              n_steps=3, layers=2, progress=False)  # fmt: skip
+    a = simulate(paper_A0(), direct="pardiso", **kw)
+    b = simulate(paper_A0(), direct="umfpack", **kw)
+    assert np.array_equal(a.iterations, b.iterations)
+    np.testing.assert_allclose(a.force, b.force, rtol=1e-8, atol=0.0)
+    np.testing.assert_allclose(a.A, b.A, rtol=0, atol=1e-8)
