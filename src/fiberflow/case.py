@@ -838,6 +838,10 @@ class Numerics:
         "auto", "velocity factorization of the iterative solver (auto: PARDISO with mkl)",
         choice("auto", "pardiso", "sparsecholesky"), ("squeeze",),
         toml="solver.factor")  # fmt: skip
+    preconditioner: str = param(
+        "factor", "preconditioner of the iterative solver under MPI (factor: the blocks factored "
+        "on rank 0; schwarz: two-level additive Schwarz, no gather)",
+        choice("factor", "schwarz"), ("squeeze",), toml="solver.preconditioner")  # fmt: skip
     linear_tol: float = param(1e-10, "relative tolerance of the iterative linear solver",
                               number(0, lo_open=True), CYLINDER,
                               toml="solver.linear_tol")  # fmt: skip

@@ -323,3 +323,269 @@ def distribute_mesh(build: Callable[[], Any], comm: Any) -> Any:
     if error is not None:
         raise MPIError(f"rank 0 could not build the mesh: {error}")
     return ngm.Mesh.Receive(comm)
+
+
+# -------------------------------------------------------------------- distributed preconditioner
+def rigid_modes(xyz: Array, dim: int) -> Array:
+    """The rigid motions at the points ``xyz`` (n, dim): ``(n, dim, m)`` with ``m = 6`` in 3D
+    (three translations, three rotations about the origin) and ``m = 3`` in 2D. Every rank
+    evaluates the same functions (no rank-local centre), so the values at a shared point agree."""
+    x = np.asarray(xyz, dtype=float).reshape(-1, dim)
+    n = len(x)
+    if dim == 2:
+        modes = np.zeros((n, 2, 3))
+        modes[:, 0, 0] = modes[:, 1, 1] = 1.0
+        modes[:, 0, 2], modes[:, 1, 2] = -x[:, 1], x[:, 0]
+        return modes
+    modes = np.zeros((n, 3, 6))
+    for c in range(3):
+        modes[:, c, c] = 1.0
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):  # rotation about e_k: u = e_k x x
+        modes[:, i, 3 + k], modes[:, j, 3 + k] = -x[:, j], x[:, i]
+    return modes
+
+
+def _csr(mat: Any) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]]:
+    """Values, column indices and row pointers of an NGSolve sparse matrix (64-bit indices)."""
+    vals, cols, ptr = mat.CSR()
+    return (np.asarray(vals, dtype=float), np.asarray(cols).astype(np.int64),
+            np.asarray(ptr).astype(np.int64))  # fmt: skip
+
+
+def _local_factor(M: Any) -> Callable[[Array], Array]:
+    """``b -> M^-1 b`` for a local sparse SPD matrix (scipy CSR): MKL PARDISO when the ``mkl``
+    wheel is installed (:mod:`fiberflow.fem.pardiso`), else SuperLU (scipy)."""
+    from . import pardiso
+
+    if pardiso.available():
+        return pardiso.PardisoCholesky(M).solve
+    from scipy.sparse.linalg import splu
+
+    return splu(M.tocsc()).solve
+
+
+def _exchange(comm: Any, send: dict[int, Any]) -> dict[int, Any]:
+    """Send ``send[q]`` to each rank ``q`` and receive what each of them sends back (non-blocking
+    sends, so the order of the neighbours does not matter)."""
+    reqs = [comm.isend(obj, dest=q, tag=7301) for q, obj in send.items()]
+    got = {q: comm.recv(source=q, tag=7301) for q in send}
+    for r in reqs:
+        r.wait()
+    return got
+
+
+class SchwarzPreconditioner:
+    """Two-level additive Schwarz preconditioner of a distributed SPD matrix, one subdomain per
+    rank, no gather of the matrix.
+
+    ``P = Z A0^+ Z^T + sum_p R_p^T A_p^-1 R_p`` (Toselli & Widlund 2005, *Domain Decomposition
+    Methods*, Springer, sections 3.2 and 3.10; Smith, Bjorstad & Gropp 1996, chapter 2):
+
+    * ``A_p``: the **assembled** matrix restricted to the free dofs of rank ``p``'s piece (the
+      closure of its elements: interior and interface dofs), i.e. a Dirichlet problem on the
+      piece. NGSolve stores each rank's element contributions only (``local_mat``); the entries
+      between two dofs that ``p`` shares with a neighbour ``q`` get ``q``'s contributions in one
+      exchange with each neighbour. ``A_p`` is factored locally (PARDISO or SuperLU).
+    * ``Z``: the coarse space of Nicolaides (1987, SIAM J. Numer. Anal. 24:381) for elasticity:
+      per piece, the rigid motions (:func:`rigid_modes`, of the current vertex positions)
+      multiplied by the partition of unity ``1 / (number of ranks holding the dof)``; they are
+      linear, so in NGSolve's hierarchical P2 basis only vertex dofs carry them.
+      ``A0 = Z^T A Z = sum_p (R_p Z)^T A_p^N (R_p Z)`` (``A_p^N``: the rank's unassembled local
+      matrix) is small (``m`` modes times ranks), summed over all ranks and pseudo-inverted on
+      every rank.
+
+    Parameters: ``mat``: the assembled ``ngsolve.la.ParallelMatrix`` (full storage); ``free``:
+    this rank's free dofs (bool, local numbering); ``modes``: ``(n_local, m)`` rigid motions at
+    the local dofs (zero at the edge dofs) or ``None`` for the one-level method; ``comm``: the
+    mpi4py communicator.
+
+    ``apply(x, y)`` (the operator as ``ngsolve.BaseMatrix``: :meth:`operator`) takes a
+    distributed or cumulated vector and returns a cumulated one. Counters: ``applications``,
+    ``bytes_sent`` (by this rank, in the applications' vector exchanges, estimated from the
+    shared dofs, 8 bytes a value) and ``setup_bytes`` (the matrix entries sent at setup).
+    """
+
+    def __init__(self, mat: Any, free: ArrayLike, modes: Array | None, comm: Any) -> None:
+        import scipy.sparse as sp
+
+        self.comm, self.mat = comm, mat
+        pd = mat.row_pardofs
+        vals, cols, ptr = _csr(mat.local_mat)
+        n = len(ptr) - 1
+        self.n = n
+        M = sp.csr_matrix((vals, cols, ptr), shape=(n, n))
+        self.free = np.nonzero(np.asarray(free, dtype=bool)[:n])[0]
+        nbrs = [int(q) for q in pd.ExchangeProcs()]
+        shared = {q: np.asarray(pd.Proc2Dof(q), dtype=np.int64) for q in nbrs}
+        glob = np.asarray(pd.EnumerateGlobally(None)[0], dtype=np.int64)[:n]
+        self.mult = np.ones(n)  # ranks holding each dof
+        for idx in shared.values():
+            self.mult[idx] += 1.0
+        self.shared_values = int(sum(len(i) for i in shared.values()))
+        A = self._assembled(M, glob, shared)
+        Af = A[self.free][:, self.free].tocsr()
+        self.local_dofs = len(self.free)
+        self.local_nnz = int(Af.nnz)
+        self._solve = _local_factor(Af) if len(self.free) else (lambda b: b)
+        del A, Af
+        self._coarse(M, modes, nbrs, shared)
+        self.applications = 0
+        self.bytes_sent = 0
+
+    def _assembled(self, M: Any, glob: NDArray, shared: dict[int, NDArray]) -> Any:
+        """``M`` plus the neighbours' contributions on pairs of dofs shared with them."""
+        import scipy.sparse as sp
+
+        C = M.tocoo()
+        send = {}
+        for q, idx in shared.items():
+            on = np.zeros(self.n, dtype=bool)
+            on[idx] = True
+            keep = on[C.row] & on[C.col]
+            send[q] = (glob[C.row[keep]], glob[C.col[keep]], C.data[keep])
+        self.setup_bytes = int(sum(24 * len(s[2]) for s in send.values()))
+        got = _exchange(self.comm, send)
+        order = np.argsort(glob)
+        rows, cols, vals = [C.row], [C.col], [C.data]
+        for gi, gj, v in got.values():
+            rows.append(order[np.searchsorted(glob, gi, sorter=order)])
+            cols.append(order[np.searchsorted(glob, gj, sorter=order)])
+            vals.append(v)
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(self.n, self.n))  # fmt: skip
+
+    def _coarse(self, M: Any, modes: Array | None, nbrs: list[int],
+                shared: dict[int, NDArray]) -> None:  # fmt: skip
+        """The coarse basis on this rank's dofs and the pseudo-inverse of ``A0``."""
+        self.Z = None
+        if modes is None:
+            return
+        m = modes.shape[1]
+        size, me = self.comm.size, self.comm.rank
+        ranks = [me, *nbrs]
+        Z = np.zeros((self.n, m * len(ranks)))
+        phi = np.zeros(self.n)
+        phi[self.free] = 1.0 / self.mult[self.free]
+        Z[:, :m] = phi[:, None] * modes
+        for k, q in enumerate(nbrs, start=1):
+            idx = shared[q]
+            Z[idx, k * m:(k + 1) * m] = phi[idx, None] * modes[idx]
+        self.columns = np.concatenate([np.arange(q * m, (q + 1) * m) for q in ranks])
+        A0 = np.zeros((size * m, size * m))
+        A0[np.ix_(self.columns, self.columns)] = Z.T @ (M @ Z)
+        A0 = self.comm.allreduce(A0)
+        A0 = 0.5 * (A0 + A0.T)
+        w, U = np.linalg.eigh(A0)
+        keep = w > 1e-10 * max(float(w.max()), 0.0)
+        self.A0_pinv = (U[:, keep] / w[keep]) @ U[:, keep].T
+        self.coarse_size = int(keep.sum())
+        self.Z = Z
+
+    def _split(self, x: Any) -> tuple[Array, Array]:
+        """Cumulated (full) and distributed local values of ``x``."""
+        from ngsolve.la import PARALLEL_STATUS
+
+        xv = x.FV().NumPy()
+        if x.GetParallelStatus() != PARALLEL_STATUS.DISTRIBUTED:
+            return xv.copy(), xv / self.mult  # one distributed representation of x
+        xc = x.CreateVector()
+        xc.data = x
+        xc.Cumulate()
+        self.bytes_sent += 8 * self.shared_values
+        return xc.FV().NumPy().copy(), xv.copy()
+
+    def _local(self, xl: Array) -> Array:
+        """``sum_p R_p^T A_p^-1 R_p x``, cumulated local values (one exchange)."""
+        from ngsolve.la import PARALLEL_STATUS
+
+        z = self.mat.CreateColVector()
+        zv = z.FV().NumPy()
+        zv[:] = 0.0
+        zv[self.free] = self._solve(xl[self.free])
+        z.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
+        z.Cumulate()
+        self.bytes_sent += 8 * self.shared_values
+        return z.FV().NumPy().copy()
+
+    def _coarse_solve(self, xd: Array) -> Array:
+        """``Z A0^+ Z^T x`` from the distributed values of ``x``, cumulated (one allreduce)."""
+        c = np.zeros(self.A0_pinv.shape[0])
+        c[self.columns] = self.Z.T @ xd
+        c = self.comm.allreduce(c)
+        self.bytes_sent += 8 * len(c)
+        return self.Z @ (self.A0_pinv @ c)[self.columns]
+
+    def apply(self, x: Any, y: Any) -> None:
+        """``y = P x`` (see the class docstring); ``x`` distributed or cumulated, ``y``
+        cumulated."""
+        from ngsolve.la import PARALLEL_STATUS
+
+        self.applications += 1
+        xl, xd = self._split(x)
+        out = self._local(xl)
+        if self.Z is not None:
+            out += self._coarse_solve(xd)
+        y.FV().NumPy()[:] = out
+        y.SetParallelStatus(PARALLEL_STATUS.CUMULATED)
+
+    def operator(self) -> Any:
+        """The preconditioner as an ``ngsolve.BaseMatrix`` on the matrix's vectors."""
+        return _Operator.of(self.mat, self.apply)
+
+
+class _Operator:
+    """Wrap ``apply(x, y)`` with the matrix ``mat``'s vectors as an ``ngsolve.BaseMatrix``."""
+
+    @staticmethod
+    def of(mat: Any, apply: Callable[[Any, Any], None]) -> Any:
+        from ngsolve import BaseMatrix
+
+        class _Op(BaseMatrix):
+            def IsComplex(self) -> bool:  # noqa: N802  (NGSolve's names)
+                return False
+
+            def Height(self) -> int:  # noqa: N802
+                return mat.height
+
+            def Width(self) -> int:  # noqa: N802
+                return mat.width
+
+            def CreateColVector(self):  # noqa: N802
+                return mat.CreateColVector()
+
+            def CreateRowVector(self):  # noqa: N802
+                return mat.CreateRowVector()
+
+            def Mult(self, x, y) -> None:  # noqa: N802
+                apply(x, y)
+
+        return _Op()
+
+
+def jacobi(mat: Any) -> Any:
+    """``diag(A)^-1`` of an assembled ``ngsolve.la.ParallelMatrix`` (the diagonal summed over the
+    ranks) as an ``ngsolve.BaseMatrix``: ``y = x / diag`` entry by entry, so a distributed ``x``
+    gives a distributed ``y``. For the pressure mass matrix (Wathen 1987, IMA J. Numer. Anal.
+    7:449: the diagonal of a P1 mass matrix is spectrally equivalent to it, with bounds that do
+    not depend on the mesh size)."""
+    from ngsolve.la import PARALLEL_STATUS
+
+    local = mat.local_mat
+    vals, cols, ptr = _csr(local)
+    rows = np.repeat(np.arange(len(ptr) - 1), np.diff(ptr))
+    d = mat.CreateColVector()
+    dv = d.FV().NumPy()
+    dv[:] = 0.0
+    on = rows == cols
+    np.add.at(dv, rows[on], vals[on])
+    d.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
+    d.Cumulate()
+    inv = np.zeros(len(dv))
+    nz = dv != 0.0
+    inv[nz] = 1.0 / dv[nz]
+
+    def apply(x: Any, y: Any) -> None:
+        y.FV().NumPy()[:] = x.FV().NumPy() * inv
+        y.SetParallelStatus(x.GetParallelStatus())
+
+    return _Operator.of(mat, apply)

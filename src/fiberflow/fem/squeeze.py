@@ -519,7 +519,8 @@ def _flow(kw: dict, cm: CylinderMesh, vm: Any, comm: Any, fe_factory: Callable |
                         eta_ref=eta_ref, friction=kw["friction"],
                         k_plates=(k, k if k_bottom is None else k_bottom),
                         flow_class=fe_factory or LagrangianFlow, graddiv=kw["graddiv"],
-                        solver=kw["solver"], tol=kw["linear_tol"], factor=kw["factor"])  # fmt: skip
+                        solver=kw["solver"], tol=kw["linear_tol"], factor=kw["factor"],
+                        preconditioner=kw["preconditioner"])  # fmt: skip
 
 
 def _meta(kw: dict, vm: Any, cm: CylinderMesh, flow: LagrangianFlow, n_steps: int,

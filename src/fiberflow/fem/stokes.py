@@ -57,6 +57,12 @@ AUTO_DIRECT_MAX_DOFS = 120_000
 #: one space; the blocks get this bonus so that the block operator of the iterative solver is
 #: the assembled compound matrix (tested), also on curved (deformed) elements.
 BLOCK_BONUS_ORDER = 1
+#: The iterative solver's preconditioners (``preconditioner=``, see :class:`StokesSolver`).
+PRECONDITIONERS = ("factor", "schwarz")
+#: With the Schwarz preconditioner the factors are rebuilt when a solve takes more than this
+#: many times the iterations of the first solve after the last build (the Schwarz iteration
+#: count lies far above ``rebuild_iterations``; what signals a stale preconditioner is growth).
+SCHWARZ_REBUILD_GROWTH = 1.5
 #: Below this many DOFs the solver runs single-threaded (no TaskManager).
 THREADS_MIN_DOFS = 20_000
 #: Quadrature bonus of the element-mean strain map (:meth:`StokesSolver.mean_strain_map`): with
@@ -121,6 +127,11 @@ class StokesSolver:
         :data:`AUTO_DIRECT_MAX_DOFS`).
     factor: the iterative solver's velocity-block factorization: ``"pardiso"`` (MKL, needs the
         ``mkl`` wheel), ``"sparsecholesky"`` (NGSolve) or ``"auto"`` (PARDISO when available).
+    preconditioner: the iterative solver's preconditioner under MPI: ``"factor"`` (the blocks
+        factored whole, gathered to rank 0: ``masterinverse``) or ``"schwarz"`` (no gather: the
+        velocity block by two-level additive Schwarz with one subdomain per rank,
+        :class:`~fiberflow.fem.parallel.SchwarzPreconditioner`, the pressure mass matrix by its
+        diagonal). Serial runs have one subdomain and factor the block whole either way.
     """
 
     def __init__(
@@ -137,6 +148,7 @@ class StokesSolver:
         rebuild_iterations: int = 40,
         threads: bool = True,
         factor: str = "auto",
+        preconditioner: str = "factor",
     ) -> None:
         from ngsolve import H1, L2, GridFunction, VectorH1
 
@@ -163,6 +175,7 @@ class StokesSolver:
         self.solver = solver
         self.tol, self.maxiter, self.rebuild_iterations = tol, maxiter, rebuild_iterations
         self.threads = threads
+        self.preconditioner = _preconditioner_kind(preconditioner)
         # ``factor=`` applies to serial runs; under MPI the blocks are gathered (masterinverse)
         kind = _factor_kind(factor)
         self.factor = self._block_inverse() if self.parallel else kind
@@ -579,11 +592,24 @@ class StokesSolver:
     def _preconditioner(self):
         """Block-diagonal ``diag(A_uu^-1, M_p(1/(2 eta_e + gamma))^-1)`` on the compound space,
         from the velocity block as last assembled (under MPI :meth:`correct` assembles only the
-        compound matrix, so the block is assembled here)."""
+        compound matrix, so the block is assembled here). With ``preconditioner="schwarz"``
+        under MPI the blocks are approximated where they lie (:meth:`_distributed_blocks`)."""
         self.invalidate_preconditioner()  # free the old factor before building the new one
         t0 = time.perf_counter()
         if self.parallel:
             self.a_v.Assemble()
+        if self.parallel and self.preconditioner == "schwarz":
+            Ainv, Minv = self._distributed_blocks()
+        else:
+            Ainv, Minv = self._factored_blocks()
+        self.factor_seconds = time.perf_counter() - t0
+        E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
+        self._Ainv = Ainv
+        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
+
+    def _factored_blocks(self):
+        """The velocity block factored whole (PARDISO or sparse Cholesky; under MPI
+        ``masterinverse``) and the weighted pressure mass matrix factored."""
         if self.factor == "pardiso":  # outside the TaskManager: MKL runs its own threads
             Ainv = pardiso.ngsolve_inverse(self.a_v.mat, ~self.dirichlet_mask())
         else:
@@ -592,10 +618,38 @@ class StokesSolver:
         with self._tasks():
             self.m_p.Assemble()
             Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
-        self.factor_seconds = time.perf_counter() - t0
-        E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
-        self._Ainv = Ainv
-        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
+        return Ainv, Minv
+
+    def _distributed_blocks(self):
+        """Under MPI, without gathering: the velocity block by two-level additive Schwarz (one
+        subdomain per rank, local factors, rigid-motion coarse space), the pressure mass matrix
+        by its diagonal (:func:`~fiberflow.fem.parallel.jacobi`)."""
+        from . import parallel as par
+
+        self.m_p.Assemble()
+        self.schwarz = par.SchwarzPreconditioner(self.a_v.mat, ~self.dirichlet_mask(),
+                                                 self._rigid_dof_modes(), par.world())
+        return self.schwarz.operator(), par.jacobi(self.m_p.mat)
+
+    def _rigid_dof_modes(self) -> NDArray[np.float64]:
+        """The rigid motions of the current (deformed) mesh as velocity dof vectors, one column
+        each (:func:`~fiberflow.fem.parallel.rigid_modes`). They are linear: in NGSolve's
+        hierarchical P2 basis the vertex dofs (first in each component block) hold their values
+        and the edge dofs are zero."""
+        from .parallel import rigid_modes
+
+        n, nv, dim = self.V.ndof, self.mesh.nv, self.dim
+        n1 = n // dim
+        pts = np.array([v.point for v in self.mesh.vertices], dtype=float)
+        pts = pts.reshape(nv, self.mesh.dim)[:, :dim]
+        if self.deformation is not None:
+            d = self.deformation.vec.FV().NumPy()
+            pts = pts + np.stack([d[c * n1:c * n1 + nv] for c in range(dim)], axis=1)
+        rm = rigid_modes(pts, dim)
+        modes = np.zeros((n, rm.shape[2]))
+        for c in range(dim):
+            modes[c * n1:c * n1 + nv] = rm[:, c, :]
+        return modes
 
     def _operator(self):
         """The saddle-point matrix ``[[A, B^T], [B, 0]]`` as an operator on the compound space."""
@@ -624,12 +678,24 @@ class StokesSolver:
             history.append(its)
             ok = its < self.maxiter and self._finite(dx_)
             if ok:
-                if its > self.rebuild_iterations:
+                if refactored:
+                    self._fresh_iterations = its
+                if its > self._rebuild_threshold():
                     self.invalidate_preconditioner()  # stale factor: refactor before the next solve
                 return dx_, SolveInfo(sum(history), 0.0, 0.0, refactored, "iterative", history)
             if refactored:
                 raise SolverError(f"iterative solver did not converge in {self.maxiter} iterations")
             self._pre, refactored = self._preconditioner(), True
+
+    def _rebuild_threshold(self) -> float:
+        """Iterations above which the preconditioner is rebuilt before the next solve: the fixed
+        ``rebuild_iterations`` for the factored blocks; for the Schwarz blocks the first solve's
+        count after a build times :data:`SCHWARZ_REBUILD_GROWTH` (at least
+        ``rebuild_iterations``)."""
+        if not (self.parallel and self.preconditioner == "schwarz"):
+            return self.rebuild_iterations
+        fresh = getattr(self, "_fresh_iterations", 0)
+        return max(self.rebuild_iterations, SCHWARZ_REBUILD_GROWTH * fresh)
 
     def invalidate_preconditioner(self) -> None:
         """Drop the cached factorization (e.g. after a large change of the viscosity)."""
@@ -645,9 +711,10 @@ class StokesSolver:
         return "masterinverse" if self.parallel else "umfpack"
 
     def _block_inverse(self) -> str:
-        """NGSolve's sparse Cholesky for the preconditioner's blocks; under MPI
+        """NGSolve's sparse Cholesky for the factored preconditioner blocks; under MPI
         ``"masterinverse"`` (each block gathered to rank 0, see :meth:`_direct_inverse`), so
-        MinRes takes the serial run's iterations."""
+        MinRes takes the serial run's iterations. ``preconditioner="schwarz"`` factors nothing
+        whole under MPI (:meth:`_distributed_blocks`)."""
         return "masterinverse" if self.parallel else "sparsecholesky"
 
     def _finite(self, vec) -> bool:
@@ -655,6 +722,14 @@ class StokesSolver:
         ok = bool(np.all(np.isfinite(vec.FV().NumPy())))
         return bool(self.mesh.comm.Min(float(ok)) > 0.5) if self.parallel else ok
 
+
+
+def _preconditioner_kind(kind: str) -> str:
+    """Check ``preconditioner=``."""
+    if kind not in PRECONDITIONERS:
+        raise ValueError(f"preconditioner must be one of {', '.join(map(repr, PRECONDITIONERS))}, "
+                         f"got {kind!r}")  # fmt: skip
+    return kind
 
 
 def _factor_kind(factor: str) -> str:
