@@ -405,16 +405,19 @@ class SchwarzPreconditioner:
     shared dofs, 8 bytes a value) and ``setup_bytes`` (the matrix entries sent at setup).
     """
 
-    def __init__(self, mat: Any, free: ArrayLike, modes: Array | None, comm: Any) -> None:
+    def __init__(self, mat: Any, free: ArrayLike, modes: Array | None, comm: Any, *,
+                 overlap: int = 1) -> None:  # fmt: skip
         import scipy.sparse as sp
 
-        self.comm, self.mat = comm, mat
+        if overlap not in (0, 1):
+            raise ValueError(f"overlap must be 0 or 1, got {overlap!r}")
+        self.comm, self.mat, self.overlap = comm, mat, overlap
         pd = mat.row_pardofs
         vals, cols, ptr = _csr(mat.local_mat)
         n = len(ptr) - 1
         self.n = n
         M = sp.csr_matrix((vals, cols, ptr), shape=(n, n))
-        self.free = np.nonzero(np.asarray(free, dtype=bool)[:n])[0]
+        is_free = np.asarray(free, dtype=bool)[:n]
         nbrs = [int(q) for q in pd.ExchangeProcs()]
         shared = {q: np.asarray(pd.Proc2Dof(q), dtype=np.int64) for q in nbrs}
         glob = np.asarray(pd.EnumerateGlobally(None)[0], dtype=np.int64)[:n]
@@ -422,37 +425,85 @@ class SchwarzPreconditioner:
         for idx in shared.values():
             self.mult[idx] += 1.0
         self.shared_values = int(sum(len(i) for i in shared.values()))
-        A = self._assembled(M, glob, shared)
-        Af = A[self.free][:, self.free].tocsr()
-        self.local_dofs = len(self.free)
+        A, ext_free = self._assembled(M, glob, shared, is_free)
+        self.free = np.nonzero(is_free)[0]
+        self._free_ext = np.nonzero(np.concatenate([is_free, ext_free]))[0]
+        Af = A[self._free_ext][:, self._free_ext].tocsr()
+        self.local_dofs = len(self._free_ext)
         self.local_nnz = int(Af.nnz)
-        self._solve = _local_factor(Af) if len(self.free) else (lambda b: b)
-        del A, Af
+        self._solve = _local_factor(Af) if len(self._free_ext) else (lambda b: b)
+        del A
         self._coarse(M, modes, nbrs, shared)
         self.applications = 0
         self.bytes_sent = 0
 
-    def _assembled(self, M: Any, glob: NDArray, shared: dict[int, NDArray]) -> Any:
-        """``M`` plus the neighbours' contributions on pairs of dofs shared with them."""
+    def _assembled(self, M: Any, glob: NDArray, shared: dict[int, NDArray],
+                   is_free: NDArray) -> tuple[Any, NDArray]:  # fmt: skip
+        """The assembled matrix on this rank's dofs and, with ``overlap``, on one layer of the
+        neighbours' dofs (matrix-graph neighbours of the shared dofs): this rank's ``M`` plus
+        each neighbour's local matrix on the dofs it shares with this rank and their graph
+        neighbours. Returns it (numbered: own dofs, then the extension) and the extension's free
+        flags; sets up the per-application exchange of the extension values."""
         import scipy.sparse as sp
 
         C = M.tocoo()
-        send = {}
+        send, self._ext_to = {}, {}
         for q, idx in shared.items():
+            S = np.unique(np.concatenate([idx, M[idx].indices])) if self.overlap else idx
+            ext = np.setdiff1d(S, idx)  # this rank's dofs in q's extension
+            self._ext_to[q] = ext
             on = np.zeros(self.n, dtype=bool)
-            on[idx] = True
+            on[S] = True
             keep = on[C.row] & on[C.col]
-            send[q] = (glob[C.row[keep]], glob[C.col[keep]], C.data[keep])
-        self.setup_bytes = int(sum(24 * len(s[2]) for s in send.values()))
+            send[q] = (glob[C.row[keep]], glob[C.col[keep]], C.data[keep], glob[ext], is_free[ext])
+        self.setup_bytes = int(sum(24 * len(s[2]) + 9 * len(s[3]) for s in send.values()))
         got = _exchange(self.comm, send)
+        eg = np.concatenate([g[3] for g in got.values()] + [np.zeros(0, np.int64)])
+        ef = np.concatenate([g[4] for g in got.values()] + [np.zeros(0, bool)])
+        ext_glob, first = np.unique(eg, return_index=True)
+        ext_free = ef[first]
         order = np.argsort(glob)
+
+        def local(g: NDArray) -> NDArray:
+            """Extended local numbers of the global dofs ``g`` (own dofs first)."""
+            pos = np.minimum(np.searchsorted(glob, g, sorter=order), max(self.n - 1, 0))
+            own = glob[order[pos]] == g if self.n else np.zeros(len(g), bool)
+            out = self.n + np.searchsorted(ext_glob, g)
+            out[own] = order[pos[own]]
+            return out
+
+        self.n_ext = len(ext_glob)
+        self._recv_at, self._give_back = {}, {}
+        taken = np.zeros(self.n_ext, dtype=bool)
+        for q in sorted(got):  # an extension dof held by several neighbours goes back to one
+            at = local(got[q][3])
+            self._recv_at[q] = at
+            back = ~taken[at - self.n]
+            taken[at - self.n] = True
+            self._give_back[q] = back
         rows, cols, vals = [C.row], [C.col], [C.data]
-        for gi, gj, v in got.values():
-            rows.append(order[np.searchsorted(glob, gi, sorter=order)])
-            cols.append(order[np.searchsorted(glob, gj, sorter=order)])
+        for gi, gj, v, *_ in got.values():
+            rows.append(local(gi))
+            cols.append(local(gj))
             vals.append(v)
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(self.n, self.n))  # fmt: skip
+        N = self.n + self.n_ext
+        A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(N, N))  # fmt: skip
+        return A, ext_free
+
+    def _swap(self, send: dict[int, Array], sizes: dict[int, int]) -> dict[int, Array]:
+        """Exchange float arrays with the neighbours (``sizes``: what each one sends)."""
+        from mpi4py import MPI
+
+        reqs = [self.comm.Isend(np.ascontiguousarray(v), dest=q, tag=7302)
+                for q, v in send.items()]  # fmt: skip
+        got = {}
+        for q, k in sizes.items():
+            got[q] = np.empty(k)
+            self.comm.Recv(got[q], source=q, tag=7302)
+        MPI.Request.Waitall(reqs)
+        self.bytes_sent += 8 * int(sum(len(v) for v in send.values()))
+        return got
 
     def _coarse(self, M: Any, modes: Array | None, nbrs: list[int],
                 shared: dict[int, NDArray]) -> None:  # fmt: skip
@@ -495,13 +546,26 @@ class SchwarzPreconditioner:
         return xc.FV().NumPy().copy(), xv.copy()
 
     def _local(self, xl: Array) -> Array:
-        """``sum_p R_p^T A_p^-1 R_p x``, cumulated local values (one exchange)."""
+        """``sum_p R_p^T A_p^-1 R_p x`` from the cumulated local values of ``x``; cumulated."""
         from ngsolve.la import PARALLEL_STATUS
 
+        xe = np.zeros(self.n + self.n_ext)
+        xe[: self.n] = xl
+        if self.overlap:
+            sizes = {q: len(at) for q, at in self._recv_at.items()}
+            got = self._swap({q: xl[ext] for q, ext in self._ext_to.items()}, sizes)
+            for q, v in got.items():
+                xe[self._recv_at[q]] = v
+        ze = np.zeros_like(xe)
+        ze[self._free_ext] = self._solve(xe[self._free_ext])
         z = self.mat.CreateColVector()
         zv = z.FV().NumPy()
-        zv[:] = 0.0
-        zv[self.free] = self._solve(xl[self.free])
+        zv[:] = ze[: self.n]
+        if self.overlap:
+            back = {q: np.where(self._give_back[q], ze[at], 0.0) for q, at in self._recv_at.items()}
+            got = self._swap(back, {q: len(ext) for q, ext in self._ext_to.items()})
+            for q, v in got.items():
+                np.add.at(zv, self._ext_to[q], v)
         z.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
         z.Cumulate()
         self.bytes_sent += 8 * self.shared_values
@@ -560,32 +624,3 @@ class _Operator:
                 apply(x, y)
 
         return _Op()
-
-
-def jacobi(mat: Any) -> Any:
-    """``diag(A)^-1`` of an assembled ``ngsolve.la.ParallelMatrix`` (the diagonal summed over the
-    ranks) as an ``ngsolve.BaseMatrix``: ``y = x / diag`` entry by entry, so a distributed ``x``
-    gives a distributed ``y``. For the pressure mass matrix (Wathen 1987, IMA J. Numer. Anal.
-    7:449: the diagonal of a P1 mass matrix is spectrally equivalent to it, with bounds that do
-    not depend on the mesh size)."""
-    from ngsolve.la import PARALLEL_STATUS
-
-    local = mat.local_mat
-    vals, cols, ptr = _csr(local)
-    rows = np.repeat(np.arange(len(ptr) - 1), np.diff(ptr))
-    d = mat.CreateColVector()
-    dv = d.FV().NumPy()
-    dv[:] = 0.0
-    on = rows == cols
-    np.add.at(dv, rows[on], vals[on])
-    d.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
-    d.Cumulate()
-    inv = np.zeros(len(dv))
-    nz = dv != 0.0
-    inv[nz] = 1.0 / dv[nz]
-
-    def apply(x: Any, y: Any) -> None:
-        y.FV().NumPy()[:] = x.FV().NumPy() * inv
-        y.SetParallelStatus(x.GetParallelStatus())
-
-    return _Operator.of(mat, apply)

@@ -130,8 +130,9 @@ class StokesSolver:
     preconditioner: the iterative solver's preconditioner under MPI: ``"factor"`` (the blocks
         factored whole, gathered to rank 0: ``masterinverse``) or ``"schwarz"`` (no gather: the
         velocity block by two-level additive Schwarz with one subdomain per rank,
-        :class:`~fiberflow.fem.parallel.SchwarzPreconditioner`, the pressure mass matrix by its
-        diagonal). Serial runs have one subdomain and factor the block whole either way.
+        :class:`~fiberflow.fem.parallel.SchwarzPreconditioner`; the small pressure mass matrix
+        is still factored on rank 0). Serial runs have one subdomain and factor the block whole
+        either way.
     """
 
     def __init__(
@@ -621,15 +622,20 @@ class StokesSolver:
         return Ainv, Minv
 
     def _distributed_blocks(self):
-        """Under MPI, without gathering: the velocity block by two-level additive Schwarz (one
-        subdomain per rank, local factors, rigid-motion coarse space), the pressure mass matrix
-        by its diagonal (:func:`~fiberflow.fem.parallel.jacobi`)."""
+        """Under MPI, the velocity block without gathering it: two-level additive Schwarz (one
+        subdomain per rank, local factors, rigid-motion coarse space). The weighted pressure
+        mass matrix (scalar P1, about 1 % of the velocity block's entries) is still factored on
+        rank 0 (``masterinverse``): with its diagonal instead (our Jacobi or NGSolve's "local"
+        preconditioner) NGSolve's MinRes broke down (NaN) below a relative residual of 1e-9 on
+        4 ranks."""
         from . import parallel as par
 
-        self.m_p.Assemble()
+        with self._tasks():
+            self.m_p.Assemble()
+            Minv = self.m_p.mat.Inverse(inverse="masterinverse")
         self.schwarz = par.SchwarzPreconditioner(self.a_v.mat, ~self.dirichlet_mask(),
                                                  self._rigid_dof_modes(), par.world())
-        return self.schwarz.operator(), par.jacobi(self.m_p.mat)
+        return self.schwarz.operator(), Minv
 
     def _rigid_dof_modes(self) -> NDArray[np.float64]:
         """The rigid motions of the current (deformed) mesh as velocity dof vectors, one column
