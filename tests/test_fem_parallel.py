@@ -351,3 +351,77 @@ def test_serial_resume_refuses_per_rank_checkpoints(tmp_path):
     with pytest.raises(ValueError, match="per-rank checkpoints of an MPI run"):
         simulate(paper_A0(), "tensorial", bc="slip", maxh=15.0, n_steps=1, compression=0.01,
                  out=tmp_path, resume=True, progress=False)  # fmt: skip
+
+
+# ------------------------------------------------------------- distributed preconditioner
+def test_rigid_modes_are_rigid_motions():
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((5, 3))
+    m = par.rigid_modes(x, 3)
+    assert m.shape == (5, 3, 6)
+    for k in range(6):  # u = a + w x X: the velocity gradient is skew, so the strain vanishes
+        u = m[:, :, k]
+        G, *_ = np.linalg.lstsq(np.column_stack([x, np.ones(5)]), u, rcond=None)
+        grad = G[:3].T
+        np.testing.assert_allclose(grad + grad.T, 0.0, atol=1e-12)
+    np.testing.assert_allclose(m[:, :, 5], np.column_stack([-x[:, 1], x[:, 0], 0 * x[:, 0]]))
+    m2 = par.rigid_modes(x[:, :2], 2)  # plane: two translations, the rotation about e3
+    assert m2.shape == (5, 2, 3)
+    np.testing.assert_allclose(m2[:, :, 2], np.column_stack([-x[:, 1], x[:, 0]]))
+
+
+def test_schwarz_preconditioner_refuses_a_bad_overlap():
+    with pytest.raises(ValueError, match="overlap must be 0 or 1"):
+        par.SchwarzPreconditioner(None, [], None, None, overlap=2)
+
+
+def test_stokes_solver_refuses_an_unknown_preconditioner():
+    from fiberflow.fem.stokes import _preconditioner_kind
+
+    assert _preconditioner_kind("schwarz") == "schwarz"
+    with pytest.raises(ValueError, match="preconditioner must be one of 'factor', 'schwarz'"):
+        _preconditioner_kind("bddc")
+
+
+#: The iterative solver (MinRes, linear_tol 1e-10) on a coarse no-slip tensorial case (beta = 99)
+#: with the given preconditioner; rank 0 writes the forces and the Krylov iterations.
+SCHWARZ = """
+import json, sys
+import numpy as np
+from fiberflow.fem import paper_A0, simulate
+from fiberflow.fem.parallel import is_root, world
+r = simulate(paper_A0(), "tensorial", beta=99.0, bc="noslip", maxh=15.0, n_steps=2,
+             compression=0.02, solver="iterative", preconditioner=sys.argv[2], progress=False)
+if is_root(world()):
+    with open(sys.argv[1], "w") as f:
+        json.dump({"force": list(map(float, r.force)), "volume": list(map(float, r.volume)),
+                   "iterations": list(map(int, r.linear_iterations))}, f)
+"""
+
+
+@pytest.fixture(scope="module")
+def serial_iterative(tmp_path_factory):
+    out = tmp_path_factory.mktemp("schwarz") / "serial.json"
+    proc = subprocess.run([sys.executable, "-c", SCHWARZ, str(out), "factor"], env=_env(),
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("n", [3, 5])  # 2 and 4 pieces (rank 0 holds no elements)
+def test_schwarz_preconditioner_matches_serial(serial_iterative, tmp_path, n):
+    """``preconditioner="schwarz"`` (nothing of the velocity block gathered) gives the serial
+    forces to the Krylov tolerance. Both runs stop MinRes at a relative preconditioned residual
+    of 1e-10 with different preconditioners, so their solutions differ by up to about
+    ``cond * 1e-10``; measured: 1e-12 relative (3, 4, 5 ranks). ``rtol = 1e-8`` is the
+    module's RTOL for the iterative path. The iterations must differ from the serial run's
+    (another preconditioner; else the option did nothing) and stay within 3x of them
+    (measured: 1.8x on 3 ranks, 2.4x on 5)."""
+    _needs_ranks(n)
+    proc = _launch(n, "-c", SCHWARZ, str(tmp_path / "mpi.json"), "schwarz")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    got = json.loads((tmp_path / "mpi.json").read_text())
+    np.testing.assert_allclose(got["force"], serial_iterative["force"], rtol=RTOL, atol=RTOL)
+    np.testing.assert_allclose(got["volume"], serial_iterative["volume"], rtol=RTOL)
+    its, ref = sum(got["iterations"]), sum(serial_iterative["iterations"])
+    assert ref < its <= 3 * ref, (got["iterations"], serial_iterative["iterations"])
