@@ -1,0 +1,178 @@
+"""MPI scaling of the iterative Stokes solve: the Schwarz preconditioner against the gathered one.
+
+One linear solve of the FE squeeze (paper A0, tensorial model, no-slip plates, symmetric half
+mesh, MinRes to ``tol``) per configuration, each in its own ``mpirun`` (or serial) process:
+
+* ``factor``: the default preconditioner; serially the velocity block factored whole (PARDISO),
+  under MPI both blocks gathered to rank 0 (``masterinverse``): the baseline;
+* ``schwarz``: ``[solver] preconditioner = "schwarz"``, the velocity block by two-level
+  additive Schwarz (:class:`fiberflow.fem.parallel.SchwarzPreconditioner`), nothing of it
+  gathered.
+
+Rank 0 of a distributed mesh holds no elements, so ``-np N`` computes on ``N - 1`` pieces.
+Printed per run: DOFs, MinRes iterations, wall time of the preconditioner setup and of the
+solve, per piece the local factor's size (free dofs with the overlap, nonzeros), the values a
+rank sends per preconditioner application (vector exchanges with its neighbours, the coarse
+allreduce) and at setup (matrix entries), and the largest RSS over the ranks. Tables: MinRes
+iterations against pieces and ``beta``; strong scaling (one mesh); weak scaling (about the same
+DOFs per piece). Wall times on a 2-core machine say little beyond 2 ranks: the ranks share the
+cores (oversubscribed), so the per-rank work and the communication counts are the numbers to
+carry to a cluster.
+
+    .venv/bin/python benchmarks/bench_mpi.py             # all three tables (~10 min on 2 cores)
+    .venv/bin/python benchmarks/bench_mpi.py --table beta --ranks 3 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: Meshes (cylinder ``maxh``) of the tables: iterations against beta, strong scaling.
+BETA_MAXH, STRONG_MAXH = 4.0, 3.0
+#: Weak scaling: ``(-np, maxh)`` with about 3,300 DOFs per piece (6,786 / 12,654 / 23,754 DOFs).
+WEAK = ((3, 5.0), (5, 4.0), (8, 3.0))
+RANKS = (3, 4, 5, 7, 8)  # 2, 3, 4, 6, 7 pieces; at most 8 processes on the shared machine
+
+
+def one(maxh: float, beta: float, pre: str, tol: float) -> dict | None:
+    """Run one solve in this process (serial or one rank of an MPI run); rank 0 returns."""
+    import numpy as np
+
+    from fiberflow.fem import parallel as par
+    from fiberflow.fem.material import ElementLaw, model_object
+    from fiberflow.fem.mesh import cylinder_mesh
+    from fiberflow.fem.nonlinear import NonlinearIteration
+    from fiberflow.fem.squeeze import paper_A0, squeeze_flow
+
+    comm = par.world()
+    cm = cylinder_mesh(maxh=maxh, comm=comm)
+    law = ElementLaw(model_object("tensorial", None, beta), "IBOF")
+    fe = squeeze_flow(cm, law, bc="noslip", update=lambda A, L, ds: A,
+                      nonlinear=NonlinearIteration(), eta_ref=1e5, friction=1e-6, graddiv=100.0,
+                      solver="iterative", tol=tol, preconditioner=pre)  # fmt: skip
+    S = fe.S
+    S.set_viscosity(law.secant(np.broadcast_to(paper_A0(), (fe.ne, 3, 3)).copy(), None))
+    S.set_drive_velocity(1.0)
+    t0 = time.perf_counter()
+    info = S.correct(S.residual())
+    wall = time.perf_counter() - t0
+    sch = getattr(S, "schwarz", None)
+    mine = {"rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "ne": fe.ne, "ndof_V": S.V.ndof}  # fmt: skip
+    if sch is not None and sch.n:
+        apps = max(sch.applications, 1)
+        mine |= {"factor_dofs": sch.local_dofs, "factor_nnz": sch.local_nnz,
+                 "overlap_dofs": sch.n_ext, "bytes_per_apply": sch.bytes_sent / apps,
+                 "setup_bytes": sch.setup_bytes, "coarse": sch.coarse_size}  # fmt: skip
+    ranks = [mine] if comm is None else comm.allgather(mine)
+    if not par.is_root(comm):
+        return None
+    return {"maxh": maxh, "beta": beta, "pre": pre, "np": 1 if comm is None else comm.size,
+            "ndof": S.ndof, "iterations": info.iterations, "setup_s": S.factor_seconds,
+            "solve_s": info.seconds, "wall_s": wall, "ranks": ranks}  # fmt: skip
+
+
+def launch(n: int, maxh: float, beta: float, pre: str, tol: float) -> dict:
+    """One configuration in a fresh process (``n = 1``: serial, else ``mpirun -np n``)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")  # fmt: skip
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH")) if p)
+    for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
+        env.pop(k, None)
+    args = [sys.executable, __file__, "--one", str(maxh), str(beta), pre, str(tol)]
+    if n > 1:
+        mpirun = Path(sys.executable).parent / "mpirun"
+        args = [str(mpirun), "--oversubscribe", "-np", str(n), *args]
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
+        raise RuntimeError(f"-np {n} maxh {maxh} beta {beta} {pre} failed: {tail}")
+    return json.loads(lines[-1])
+
+
+def _pieces(d: dict) -> list[dict]:
+    return [r for r in d["ranks"] if r["ne"] > 0]
+
+
+def row(d: dict, base: dict | None = None) -> str:
+    """One table row: run, DOFs, iterations (ratio to the baseline), times, per-piece numbers."""
+    p = _pieces(d)
+    ratio = f" ({d['iterations'] / base['iterations']:.1f}x)" if base else ""
+    its = f"{d['iterations']}{ratio}"
+    fd = max((r.get("factor_dofs", 0) for r in p), default=0)
+    nnz = max((r.get("factor_nnz", 0) for r in p), default=0)
+    kb = max((r.get("bytes_per_apply", 0.0) for r in p), default=0.0) / 1024
+    rss = max(r["rss_MiB"] for r in d["ranks"])
+    rss0 = d["ranks"][0]["rss_MiB"]
+    return (f"| {d['np']} ({len(p)}) | {d['pre']} | {d['ndof']} | {its} | {d['setup_s']:.2f} | "
+            f"{d['solve_s']:.2f} | {fd} | {nnz / 1e6:.2f} | {kb:.1f} | {rss0:.0f} / {rss:.0f} |")
+
+
+HEAD = ("| -np (pieces) | preconditioner | DOFs | MinRes its | setup s | solve s | factor dofs "
+        "(max/piece) | factor nnz 1e6 | KiB sent/apply (max) | RSS MiB rank 0 / max |\n"
+        "|---|---|---|---|---|---|---|---|---|---|")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--table", nargs="*", default=["beta", "strong", "weak"])
+    ap.add_argument("--ranks", nargs="*", type=int, default=list(RANKS))
+    ap.add_argument("--betas", nargs="*", type=float, default=[0.0, 9.0, 99.0])
+    ap.add_argument("--tol", type=float, default=1e-10)
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--one", nargs=4, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.one:
+        res = one(float(a.one[0]), float(a.one[1]), a.one[2], float(a.one[3]))
+        if res is not None:
+            print(json.dumps(res), flush=True)
+        return
+    out: list[dict] = []
+    if "beta" in a.table:
+        print(f"\nMinRes iterations against pieces and beta (maxh {BETA_MAXH}, tol {a.tol}); "
+              "baseline: serial, velocity block factored whole")  # fmt: skip
+        print(HEAD)
+        for beta in a.betas:
+            base = launch(1, BETA_MAXH, beta, "factor", a.tol)
+            print(row(base), f"beta = {beta:g}", flush=True)
+            out.append(base)
+            for n in a.ranks:
+                d = launch(n, BETA_MAXH, beta, "schwarz", a.tol)
+                print(row(d, base), flush=True)
+                out.append(d)
+    if "strong" in a.table:
+        print(f"\nStrong scaling (maxh {STRONG_MAXH}, beta 99); baseline: serial and "
+              "masterinverse on the same rank count")  # fmt: skip
+        print(HEAD)
+        base = launch(1, STRONG_MAXH, 99.0, "factor", a.tol)
+        print(row(base), flush=True)
+        out.append(base)
+        for n in a.ranks:
+            for pre in ("factor", "schwarz"):
+                d = launch(n, STRONG_MAXH, 99.0, pre, a.tol)
+                print(row(d, base), flush=True)
+                out.append(d)
+    if "weak" in a.table:
+        print("\nWeak scaling (about 3,300 DOFs per piece, beta 99); baseline: serial")
+        print(HEAD)
+        for n, maxh in WEAK:
+            base = launch(1, maxh, 99.0, "factor", a.tol)
+            d = launch(n, maxh, 99.0, "schwarz", a.tol)
+            print(row(base), flush=True)
+            print(row(d, base), flush=True)
+            out += [base, d]
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
