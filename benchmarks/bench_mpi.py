@@ -21,6 +21,7 @@ carry to a cluster.
 
     .venv/bin/python benchmarks/bench_mpi.py             # all three tables (~10 min on 2 cores)
     .venv/bin/python benchmarks/bench_mpi.py --table beta --ranks 3 5
+    .venv/bin/python benchmarks/bench_mpi.py --table beta bddc --ranks   # + serial BDDC rows
 """
 
 from __future__ import annotations
@@ -79,6 +80,57 @@ def one(maxh: float, beta: float, pre: str, tol: float) -> dict | None:
             "solve_s": info.seconds, "wall_s": wall, "ranks": ranks}  # fmt: skip
 
 
+def bddc(maxh: float, beta: float, tol: float, maxiter: int = 1000) -> dict:
+    """NGSolve's element-level BDDC for the velocity block, serially, in MinRes on the same saddle
+    system (pressure block factored): the option measured against Schwarz. With NGSolve's
+    default wirebasket (vertex and edge dofs) every P2 dof is a coarse dof (BDDC is the exact
+    inverse, a direct solve again); here the edge dofs are made interface dofs, so the coarse
+    space is the vertex (P1) part."""
+    import numpy as np
+    from ngsolve import COUPLING_TYPE, BilinearForm, InnerProduct, IntRange, Preconditioner, div, dx
+    from ngsolve.krylovspace import MinResSolver
+
+    from fiberflow.fem.material import ElementLaw, model_object
+    from fiberflow.fem.mesh import cylinder_mesh
+    from fiberflow.fem.nonlinear import NonlinearIteration
+    from fiberflow.fem.squeeze import paper_A0, squeeze_flow
+    from fiberflow.fem.stokes import BLOCK_BONUS_ORDER
+
+    cm = cylinder_mesh(maxh=maxh)
+    law = ElementLaw(model_object("tensorial", None, beta), "IBOF")
+    fe = squeeze_flow(cm, law, bc="noslip", update=lambda A, L, ds: A,
+                      nonlinear=NonlinearIteration(), eta_ref=1e5, friction=1e-6, graddiv=100.0,
+                      solver="iterative", tol=tol)  # fmt: skip
+    S, V = fe.S, fe.S.V
+    S.set_viscosity(law.secant(np.broadcast_to(paper_A0(), (fe.ne, 3, 3)).copy(), None))
+    S.set_drive_velocity(1.0)
+    r = S.residual()
+    n1, nv = V.ndof // 3, S.mesh.nv
+    for c in range(3):  # vertex dofs first in each component: the edge dofs become interface
+        V.SetCouplingType(IntRange(c * n1 + nv, (c + 1) * n1), COUPLING_TYPE.INTERFACE_DOF)
+    uu, vv = V.TnT()
+    a_v = BilinearForm(V, symmetric=True)
+    a_v += (InnerProduct(S._viscosity_cf() * S.strain(uu), S.strain(vv))
+            + S.gamma * div(uu) * div(vv)).Compile() * dx(bonus_intorder=BLOCK_BONUS_ORDER)
+    pre = Preconditioner(a_v, "bddc")
+    t0 = time.perf_counter()
+    a_v.Assemble()
+    S.m_p.Assemble()
+    S.a_v.Assemble()
+    S.b.Assemble()
+    E0, E1 = S.X.Embedding(0), S.X.Embedding(1)
+    P = E0 @ pre.mat @ E0.T + E1 @ S.m_p.mat.Inverse(inverse="sparsecholesky") @ E1.T
+    setup = time.perf_counter() - t0
+    ksp = MinResSolver(S._operator(), P, tol=tol, maxiter=maxiter)
+    t1 = time.perf_counter()
+    ksp.Solve(r)
+    return {"maxh": maxh, "beta": beta, "pre": "bddc (vertex)", "np": 1, "ndof": S.ndof,
+            "iterations": int(ksp.iterations), "setup_s": setup,
+            "solve_s": time.perf_counter() - t1, "wall_s": 0.0,
+            "ranks": [{"rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+                       "ne": fe.ne}]}  # fmt: skip
+
+
 def launch(n: int, maxh: float, beta: float, pre: str, tol: float) -> dict:
     """One configuration in a fresh process (``n = 1``: serial, else ``mpirun -np n``)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
@@ -88,6 +140,8 @@ def launch(n: int, maxh: float, beta: float, pre: str, tol: float) -> dict:
     for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
         env.pop(k, None)
     args = [sys.executable, __file__, "--one", str(maxh), str(beta), pre, str(tol)]
+    if pre == "bddc":
+        args[2] = "--bddc"
     if n > 1:
         mpirun = Path(sys.executable).parent / "mpirun"
         args = [str(mpirun), "--oversubscribe", "-np", str(n), *args]
@@ -130,7 +184,11 @@ def main() -> None:
     ap.add_argument("--tol", type=float, default=1e-10)
     ap.add_argument("--json", default=None)
     ap.add_argument("--one", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--bddc", nargs=4, help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.bddc:
+        print(json.dumps(bddc(float(a.bddc[0]), float(a.bddc[1]), float(a.bddc[3]))), flush=True)
+        return
     if a.one:
         res = one(float(a.one[0]), float(a.one[1]), a.one[2], float(a.one[3]))
         if res is not None:
@@ -145,6 +203,10 @@ def main() -> None:
             base = launch(1, BETA_MAXH, beta, "factor", a.tol)
             print(row(base), f"beta = {beta:g}", flush=True)
             out.append(base)
+            if "bddc" in a.table:
+                d = launch(1, BETA_MAXH, beta, "bddc", a.tol)
+                print(row(d, base), flush=True)
+                out.append(d)
             for n in a.ranks:
                 d = launch(n, BETA_MAXH, beta, "schwarz", a.tol)
                 print(row(d, base), flush=True)
