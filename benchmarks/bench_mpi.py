@@ -35,6 +35,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 #: Meshes (cylinder ``maxh``) of the tables: iterations against beta, strong scaling.
 BETA_MAXH, STRONG_MAXH = 4.0, 3.0
 #: Weak scaling: ``(-np, maxh)`` with about 3,300 DOFs per piece (6,786 / 12,654 / 23,754 DOFs).
@@ -44,8 +46,6 @@ RANKS = (3, 4, 5, 7, 8)  # 2, 3, 4, 6, 7 pieces; at most 8 processes on the shar
 
 def one(maxh: float, beta: float, pre: str, tol: float) -> dict | None:
     """Run one solve in this process (serial or one rank of an MPI run); rank 0 returns."""
-    import numpy as np
-
     from fiberflow.fem import parallel as par
     from fiberflow.fem.material import ElementLaw, model_object
     from fiberflow.fem.mesh import cylinder_mesh
@@ -86,7 +86,6 @@ def bddc(maxh: float, beta: float, tol: float, maxiter: int = 1000) -> dict:
     default wirebasket (vertex and edge dofs) every P2 dof is a coarse dof (BDDC is the exact
     inverse, a direct solve again); here the edge dofs are made interface dofs, so the coarse
     space is the vertex (P1) part."""
-    import numpy as np
     from ngsolve import COUPLING_TYPE, BilinearForm, InnerProduct, IntRange, Preconditioner, div, dx
     from ngsolve.krylovspace import MinResSolver
 
@@ -129,6 +128,49 @@ def bddc(maxh: float, beta: float, tol: float, maxiter: int = 1000) -> dict:
             "solve_s": time.perf_counter() - t1, "wall_s": 0.0,
             "ranks": [{"rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
                        "ne": fe.ne}]}  # fmt: skip
+
+
+#: Cost model of a cluster step (``--table model``), from this machine's measurements (README,
+#: "Distributed preconditioner"): MinRes iterations ``ITS_A * pieces ** ITS_B`` (fit of the
+#: strong-scaling table, 2-6 pieces, beta 99, tol 1e-10); local work ``WORK_S_PER_DOF`` seconds
+#: per DOF and iteration (serial iterative solve, 12,654 DOFs: 25 iterations in 0.96 s); the
+#: local PARDISO factor ``FACTOR_S`` seconds at ``FACTOR_DOFS`` (README: 11.6 s at 280k free
+#: DOFs), growing as ``n ** 1.5`` (3D nested dissection); ``OVERLAP`` the factor's DOFs over the
+#: piece's (1.3 to 1.5 measured); RSS ``BASE_MIB`` per rank plus ``KIB_PER_DOF`` per local DOF
+#: (strong-scaling table: 9.6-9.8 KiB). Network: ``LATENCY_S`` per message, ``BANDWIDTH_B_S``.
+ITS_A, ITS_B = 43.7, 0.58
+WORK_S_PER_DOF = 3.0e-6
+FACTOR_S, FACTOR_DOFS = 11.6, 280e3
+OVERLAP = 1.4
+BASE_MIB, KIB_PER_DOF = 200.0, 10.0
+LATENCY_S, BANDWIDTH_B_S = 5e-6, 10e9
+CORES_PER_NODE, GIB_PER_NODE = 32, 128
+
+
+def model_step(ndof: float, pieces: int, solves: int = 1) -> tuple[float, float, float]:
+    """Estimated (seconds per step, MiB per rank, KiB sent per rank and iteration) of ``solves``
+    linear solves (1 per step for the tensorial law) of ``ndof`` DOFs on ``pieces`` ranks."""
+    n = OVERLAP * ndof / pieces
+    its = ITS_A * pieces**ITS_B
+    kib = 0.071 * n ** (2.0 / 3.0)  # measured 32-43 KiB per application at 4.4k-9.6k DOFs
+    comm = 4 * 6 * LATENCY_S + 1024 * kib / BANDWIDTH_B_S + 3 * LATENCY_S * np.log2(pieces + 1)
+    t = solves * (FACTOR_S * (n / FACTOR_DOFS) ** 1.5 + its * (WORK_S_PER_DOF * n + comm))
+    return t, BASE_MIB + KIB_PER_DOF * n / 1024.0, kib
+
+
+def model_table(target_s: float = 60.0) -> None:
+    """For each mesh size, the fewest ranks (and nodes) whose modelled step takes ``target_s``."""
+    print(f"\nCost model: fewest ranks for a {target_s:.0f} s step (one solve per step)")
+    print("| DOFs | ranks | nodes (32 cores, 128 GiB) | its | step s | MiB/rank | KiB/rank/it |")
+    print("|---|---|---|---|---|---|---|")
+    for ndof in (0.37e6, 1e6, 3e6, 10e6, 30e6):
+        for p in (2 ** k for k in range(1, 16)):
+            t, mib, kib = model_step(ndof, p)
+            if t <= target_s and mib * min(p, CORES_PER_NODE) <= 1024 * GIB_PER_NODE:
+                nodes = -(-(p + 1) // CORES_PER_NODE)
+                print(f"| {ndof:.2g} | {p} | {nodes} | {ITS_A * p ** ITS_B:.0f} | {t:.0f} | "
+                      f"{mib:.0f} | {kib:.0f} |")
+                break
 
 
 def launch(n: int, maxh: float, beta: float, pre: str, tol: float) -> dict:
@@ -178,7 +220,7 @@ HEAD = ("| -np (pieces) | preconditioner | DOFs | MinRes its | setup s | solve s
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--table", nargs="*", default=["beta", "strong", "weak"])
+    ap.add_argument("--table", nargs="*", default=["beta", "strong", "weak", "model"])
     ap.add_argument("--ranks", nargs="*", type=int, default=list(RANKS))
     ap.add_argument("--betas", nargs="*", type=float, default=[0.0, 9.0, 99.0])
     ap.add_argument("--tol", type=float, default=1e-10)
@@ -195,6 +237,8 @@ def main() -> None:
             print(json.dumps(res), flush=True)
         return
     out: list[dict] = []
+    if "model" in a.table:
+        model_table()
     if "beta" in a.table:
         print(f"\nMinRes iterations against pieces and beta (maxh {BETA_MAXH}, tol {a.tol}); "
               "baseline: serial, velocity block factored whole")  # fmt: skip
