@@ -26,6 +26,11 @@ Detection: :func:`world` first reads the launcher's environment (``PMI_SIZE`` fo
 Intel MPI, ``OMPI_COMM_WORLD_SIZE`` for Open MPI, ``MV2_COMM_WORLD_SIZE`` for MVAPICH) and imports
 ``mpi4py`` only when it says more than one rank, so a serial run never loads MPI.
 
+The iterative solver's distributed preconditioner (``preconditioner="schwarz"``):
+:class:`SchwarzPreconditioner`, two-level additive Schwarz with one subdomain per rank, its
+coarse space from :func:`rigid_modes`; it exchanges data with the neighbour ranks only (plus one
+small allreduce), so nothing of the velocity block is gathered to one rank.
+
 All reductions use ``allgather`` and combine the per-rank values in rank order, so every rank gets
 bit-identical results (the driver's control flow, e.g. a convergence test, must not diverge
 between ranks). The values are small (scalars, 3x3 tensors, outline points).
@@ -47,6 +52,7 @@ __all__ = [
     "MIN_RANKS",
     "MPICH_ABI_MAX_RANKS",
     "MPIError",
+    "SchwarzPreconditioner",
     "all_ranks",
     "check_pieces",
     "check_size",
@@ -59,6 +65,7 @@ __all__ = [
     "minimum",
     "rank",
     "request_handle_bytes",
+    "rigid_modes",
     "rim_vertices",
     "stop_together",
     "total",

@@ -29,6 +29,9 @@ Solvers:
   installed, NGSolve's ``sparsecholesky`` otherwise (``factor=``). The Krylov operator is applied
   block-wise from the velocity block (lower triangle only) and the divergence matrix, so the
   iterative path never assembles the whole saddle-point matrix: less than half the matrix memory.
+* under MPI, ``preconditioner="schwarz"``: the same MinRes with the velocity block preconditioned
+  by two-level additive Schwarz, one subdomain per rank (:mod:`fiberflow.fem.parallel`), instead
+  of factored whole on rank 0.
 """
 
 from __future__ import annotations
