@@ -425,3 +425,71 @@ def test_schwarz_preconditioner_matches_serial(serial_iterative, tmp_path, n):
     np.testing.assert_allclose(got["volume"], serial_iterative["volume"], rtol=RTOL)
     its, ref = sum(got["iterations"]), sum(serial_iterative["iterations"])
     assert ref < its <= 3 * ref, (got["iterations"], serial_iterative["iterations"])
+
+
+#: Build the Schwarz preconditioner of the squeeze's velocity block on a coarse distributed mesh
+#: and check it as an operator: symmetric, positive, the same for a distributed and a cumulated
+#: input; rank 0 prints the relative deviations as JSON.
+SCHWARZ_OPERATOR = """
+import json
+import numpy as np
+from ngsolve import InnerProduct
+from ngsolve.la import PARALLEL_STATUS
+from fiberflow.fem import parallel as par
+from fiberflow.fem.material import ElementLaw, model_object
+from fiberflow.fem.mesh import cylinder_mesh
+from fiberflow.fem.nonlinear import NonlinearIteration
+from fiberflow.fem.squeeze import paper_A0, squeeze_flow
+comm = par.world()
+cm = cylinder_mesh(maxh=15.0, comm=comm)
+law = ElementLaw(model_object("tensorial", None, 99.0), "IBOF")
+fe = squeeze_flow(cm, law, bc="slip", update=lambda A, L, ds: A, nonlinear=NonlinearIteration(),
+                  eta_ref=1e5, friction=1e-6, solver="iterative", preconditioner="schwarz")
+S = fe.S
+S.set_viscosity(law.secant(np.broadcast_to(paper_A0(), (fe.ne, 3, 3)).copy(), None))
+S.a_v.Assemble()
+pre = par.SchwarzPreconditioner(S.a_v.mat, ~S.dirichlet_mask(), S._rigid_dof_modes(), comm)
+op, mat = pre.operator(), S.a_v.mat
+def vec(seed, cumulate):
+    u = mat.CreateColVector()
+    u.FV().NumPy()[:] = np.random.default_rng(seed + 10 * comm.rank).standard_normal(len(u))
+    u.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
+    if cumulate:
+        u.Cumulate()
+    return u
+u, v = vec(1, True), vec(2, True)
+Pu, Pv = mat.CreateColVector(), mat.CreateColVector()
+op.Mult(u, Pu)
+op.Mult(v, Pv)
+a, b = InnerProduct(Pu, v), InnerProduct(u, Pv)
+d = vec(3, False)
+c = mat.CreateColVector()
+c.data = d
+c.Cumulate()
+Pd, Pc = mat.CreateColVector(), mat.CreateColVector()
+op.Mult(d, Pd)
+op.Mult(c, Pc)
+Pd.data -= Pc
+diff, ref = Pd.Norm(), Pc.Norm()
+pos = min(InnerProduct(Pu, u), InnerProduct(Pv, v))
+out = {"sym": abs(a - b) / abs(a), "dist": diff / ref, "positive": pos > 0,
+       "coarse": pre.coarse_size, "pieces": int(comm.allreduce(int(fe.ne > 0))),
+       "overlap": int(comm.allreduce(pre.n_ext)), "sent": int(comm.allreduce(pre.bytes_sent))}
+if comm.rank == 0:
+    print(json.dumps(out))
+"""
+
+
+def test_schwarz_operator_is_symmetric_positive_and_status_independent():
+    """On 4 ranks (3 pieces, slip plates: every piece floats in the plane, so the coarse space
+    carries the in-plane rigid motions): ``(P u, v) = (u, P v)`` and ``(P u, u) > 0`` to
+    rounding (1e-12: a sum of factored SPD local solves and a symmetrized coarse solve), and a
+    distributed input gives the result of its cumulated form (1e-12)."""
+    n = 4
+    _needs_ranks(n)
+    proc = _launch(n, "-c", SCHWARZ_OPERATOR, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    got = json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
+    assert got["sym"] < 1e-12 and got["dist"] < 1e-12 and got["positive"], got
+    assert got["coarse"] == 6 * got["pieces"] == 18  # six rigid motions per piece
+    assert got["overlap"] > 0 and got["sent"] > 0  # one layer of overlap, exchanged

@@ -333,6 +333,11 @@ def distribute_mesh(build: Callable[[], Any], comm: Any) -> Any:
 
 
 # -------------------------------------------------------------------- distributed preconditioner
+#: Relative eigenvalue below which a coarse mode of the Schwarz preconditioner counts as null
+#: (rounding level of the diagonally scaled coarse matrix).
+COARSE_CUT = 1e-13
+
+
 def rigid_modes(xyz: Array, dim: int) -> Array:
     """The rigid motions at the points ``xyz`` (n, dim): ``(n, dim, m)`` with ``m = 6`` in 3D
     (three translations, three rotations about the origin) and ``m = 3`` in 2D. Every rank
@@ -533,9 +538,17 @@ class SchwarzPreconditioner:
         A0[np.ix_(self.columns, self.columns)] = Z.T @ (M @ Z)
         A0 = self.comm.allreduce(A0)
         A0 = 0.5 * (A0 + A0.T)
-        w, U = np.linalg.eigh(A0)
-        keep = w > 1e-10 * max(float(w.max()), 0.0)
-        self.A0_pinv = (U[:, keep] / w[keep]) @ U[:, keep].T
+        # ranks without free dofs (rank 0) give zero rows; the rest is inverted in the scaled
+        # eigenbasis. Slip plates leave the in-plane rigid motions nearly singular (the tiny
+        # tangential penalty): those are the modes the coarse space is for, so only eigenvalues
+        # at rounding level (COARSE_CUT of the largest, after diagonal scaling) are dropped.
+        live = np.nonzero(np.diag(A0) > 0.0)[0]
+        s = 1.0 / np.sqrt(np.diag(A0)[live])
+        w, U = np.linalg.eigh(s[:, None] * A0[np.ix_(live, live)] * s[None, :])
+        keep = w > COARSE_CUT * max(float(w.max(initial=0.0)), 0.0)
+        V = s[:, None] * U[:, keep]
+        self.A0_pinv = np.zeros_like(A0)
+        self.A0_pinv[np.ix_(live, live)] = (V / w[keep]) @ V.T
         self.coarse_size = int(keep.sum())
         self.Z = Z
 
