@@ -44,7 +44,7 @@ WEAK = ((3, 5.0), (5, 4.0), (8, 3.0))
 RANKS = (3, 4, 5, 7, 8)  # 2, 3, 4, 6, 7 pieces; at most 8 processes on the shared machine
 
 
-def one(maxh: float, beta: float, pre: str, tol: float) -> dict | None:
+def one(maxh: float, beta: float, pre: str, tol: float, bc: str = "noslip") -> dict | None:
     """Run one solve in this process (serial or one rank of an MPI run); rank 0 returns."""
     from fiberflow.fem import parallel as par
     from fiberflow.fem.material import ElementLaw, model_object
@@ -55,7 +55,7 @@ def one(maxh: float, beta: float, pre: str, tol: float) -> dict | None:
     comm = par.world()
     cm = cylinder_mesh(maxh=maxh, comm=comm)
     law = ElementLaw(model_object("tensorial", None, beta), "IBOF")
-    fe = squeeze_flow(cm, law, bc="noslip", update=lambda A, L, ds: A,
+    fe = squeeze_flow(cm, law, bc=bc, update=lambda A, L, ds: A,
                       nonlinear=NonlinearIteration(), eta_ref=1e5, friction=1e-6, graddiv=100.0,
                       solver="iterative", tol=tol, preconditioner=pre)  # fmt: skip
     S = fe.S
@@ -75,7 +75,8 @@ def one(maxh: float, beta: float, pre: str, tol: float) -> dict | None:
     ranks = [mine] if comm is None else comm.allgather(mine)
     if not par.is_root(comm):
         return None
-    return {"maxh": maxh, "beta": beta, "pre": pre, "np": 1 if comm is None else comm.size,
+    return {"maxh": maxh, "beta": beta, "bc": bc, "pre": pre,
+            "np": 1 if comm is None else comm.size,
             "ndof": S.ndof, "iterations": info.iterations, "setup_s": S.factor_seconds,
             "solve_s": info.seconds, "wall_s": wall, "ranks": ranks}  # fmt: skip
 
@@ -173,7 +174,7 @@ def model_table(target_s: float = 60.0) -> None:
                 break
 
 
-def launch(n: int, maxh: float, beta: float, pre: str, tol: float) -> dict:
+def launch(n: int, maxh: float, beta: float, pre: str, tol: float, bc: str = "noslip") -> dict:
     """One configuration in a fresh process (``n = 1``: serial, else ``mpirun -np n``)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
                OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")  # fmt: skip
@@ -181,7 +182,7 @@ def launch(n: int, maxh: float, beta: float, pre: str, tol: float) -> dict:
     env["PYTHONPATH"] = os.pathsep.join(p for p in (src, env.get("PYTHONPATH")) if p)
     for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
         env.pop(k, None)
-    args = [sys.executable, __file__, "--one", str(maxh), str(beta), pre, str(tol)]
+    args = [sys.executable, __file__, "--one", str(maxh), str(beta), pre, str(tol), bc]
     if pre == "bddc":
         args[2] = "--bddc"
     if n > 1:
@@ -199,7 +200,7 @@ def _pieces(d: dict) -> list[dict]:
     return [r for r in d["ranks"] if r["ne"] > 0]
 
 
-def row(d: dict, base: dict | None = None) -> str:
+def row(d: dict, base: dict | None = None, label: str = "") -> str:
     """One table row: run, DOFs, iterations (ratio to the baseline), times, per-piece numbers."""
     p = _pieces(d)
     ratio = f" ({d['iterations'] / base['iterations']:.1f}x)" if base else ""
@@ -209,8 +210,9 @@ def row(d: dict, base: dict | None = None) -> str:
     kb = max((r.get("bytes_per_apply", 0.0) for r in p), default=0.0) / 1024
     rss = max(r["rss_MiB"] for r in d["ranks"])
     rss0 = d["ranks"][0]["rss_MiB"]
-    return (f"| {d['np']} ({len(p)}) | {d['pre']} | {d['ndof']} | {its} | {d['setup_s']:.2f} | "
-            f"{d['solve_s']:.2f} | {fd} | {nnz / 1e6:.2f} | {kb:.1f} | {rss0:.0f} / {rss:.0f} |")
+    return (f"| {d['np']} ({len(p)}) | {d['pre']}{label} | {d['ndof']} | {its} | "
+            f"{d['setup_s']:.2f} | {d['solve_s']:.2f} | {fd} | {nnz / 1e6:.2f} | {kb:.1f} | "
+            f"{rss0:.0f} / {rss:.0f} |")
 
 
 HEAD = ("| -np (pieces) | preconditioner | DOFs | MinRes its | setup s | solve s | factor dofs "
@@ -225,14 +227,15 @@ def main() -> None:
     ap.add_argument("--betas", nargs="*", type=float, default=[0.0, 9.0, 99.0])
     ap.add_argument("--tol", type=float, default=1e-10)
     ap.add_argument("--json", default=None)
-    ap.add_argument("--one", nargs=4, help=argparse.SUPPRESS)
-    ap.add_argument("--bddc", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--bc", default="noslip", help="plates of the beta table (noslip, slip)")
+    ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
+    ap.add_argument("--bddc", nargs=5, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.bddc:
         print(json.dumps(bddc(float(a.bddc[0]), float(a.bddc[1]), float(a.bddc[3]))), flush=True)
         return
     if a.one:
-        res = one(float(a.one[0]), float(a.one[1]), a.one[2], float(a.one[3]))
+        res = one(float(a.one[0]), float(a.one[1]), a.one[2], float(a.one[3]), a.one[4])
         if res is not None:
             print(json.dumps(res), flush=True)
         return
@@ -240,19 +243,19 @@ def main() -> None:
     if "model" in a.table:
         model_table()
     if "beta" in a.table:
-        print(f"\nMinRes iterations against pieces and beta (maxh {BETA_MAXH}, tol {a.tol}); "
-              "baseline: serial, velocity block factored whole")  # fmt: skip
+        print(f"\nMinRes iterations against pieces and beta (maxh {BETA_MAXH}, {a.bc}, tol "
+              f"{a.tol}); baseline: serial, velocity block factored whole")  # fmt: skip
         print(HEAD)
         for beta in a.betas:
-            base = launch(1, BETA_MAXH, beta, "factor", a.tol)
-            print(row(base), f"beta = {beta:g}", flush=True)
+            base = launch(1, BETA_MAXH, beta, "factor", a.tol, a.bc)
+            print(row(base, label=f", beta = {beta:g}"), flush=True)
             out.append(base)
             if "bddc" in a.table:
                 d = launch(1, BETA_MAXH, beta, "bddc", a.tol)
                 print(row(d, base), flush=True)
                 out.append(d)
             for n in a.ranks:
-                d = launch(n, BETA_MAXH, beta, "schwarz", a.tol)
+                d = launch(n, BETA_MAXH, beta, "schwarz", a.tol, a.bc)
                 print(row(d, base), flush=True)
                 out.append(d)
     if "strong" in a.table:
