@@ -357,3 +357,145 @@ def test_launcher_rank_reads_the_launchers_variables():
     assert par.launcher_rank({}) == 0
     assert par.launcher_rank({"PMI_RANK": "2"}) == 2
     assert par.launcher_rank({"OMPI_COMM_WORLD_RANK": "5"}) == 5
+
+
+# ------------------------------------------------------------- distributed preconditioner
+def test_rigid_modes_are_rigid_motions():
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((5, 3))
+    m = par.rigid_modes(x, 3)
+    assert m.shape == (5, 3, 6)
+    for k in range(6):  # u = a + w x X: the velocity gradient is skew, so the strain vanishes
+        u = m[:, :, k]
+        G, *_ = np.linalg.lstsq(np.column_stack([x, np.ones(5)]), u, rcond=None)
+        grad = G[:3].T
+        np.testing.assert_allclose(grad + grad.T, 0.0, atol=1e-12)
+    np.testing.assert_allclose(m[:, :, 5], np.column_stack([-x[:, 1], x[:, 0], 0 * x[:, 0]]))
+    m2 = par.rigid_modes(x[:, :2], 2)  # plane: two translations, the rotation about e3
+    assert m2.shape == (5, 2, 3)
+    np.testing.assert_allclose(m2[:, :, 2], np.column_stack([-x[:, 1], x[:, 0]]))
+
+
+def test_schwarz_preconditioner_refuses_a_bad_overlap():
+    with pytest.raises(ValueError, match="overlap must be 0 or 1"):
+        par.SchwarzPreconditioner(None, [], None, None, overlap=2)
+
+
+def test_stokes_solver_refuses_an_unknown_preconditioner():
+    from fiberflow.fem.stokes import _preconditioner_kind
+
+    assert _preconditioner_kind("schwarz") == "schwarz"
+    with pytest.raises(ValueError, match="preconditioner must be one of 'factor', 'schwarz'"):
+        _preconditioner_kind("bddc")
+
+
+#: The iterative solver (MinRes, linear_tol 1e-10) on a coarse no-slip tensorial case (beta = 99)
+#: with the given preconditioner; rank 0 writes the forces and the Krylov iterations.
+SCHWARZ = """
+import json, sys
+import numpy as np
+from fiberflow.fem import paper_A0, simulate
+from fiberflow.fem.parallel import is_root, world
+r = simulate(paper_A0(), "tensorial", beta=99.0, bc="noslip", maxh=15.0, n_steps=2,
+             compression=0.02, solver="iterative", preconditioner=sys.argv[2], progress=False)
+if is_root(world()):
+    with open(sys.argv[1], "w") as f:
+        json.dump({"force": list(map(float, r.force)), "volume": list(map(float, r.volume)),
+                   "iterations": list(map(int, r.linear_iterations))}, f)
+"""
+
+
+@pytest.fixture(scope="module")
+def serial_iterative(tmp_path_factory):
+    out = tmp_path_factory.mktemp("schwarz") / "serial.json"
+    proc = subprocess.run([sys.executable, "-c", SCHWARZ, str(out), "factor"], env=_env(),
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("n", [3, 5])  # 2 and 4 pieces (rank 0 holds no elements)
+def test_schwarz_preconditioner_matches_serial(serial_iterative, tmp_path, n):
+    """``preconditioner="schwarz"`` (nothing of the velocity block gathered) gives the serial
+    forces to the Krylov tolerance. Both runs stop MinRes at a relative preconditioned residual
+    of 1e-10 with different preconditioners, so their solutions differ by up to about
+    ``cond * 1e-10``; measured: 1e-12 relative (3, 4, 5 ranks). ``rtol = 1e-8`` is the
+    module's RTOL for the iterative path. The iterations must differ from the serial run's
+    (another preconditioner; else the option did nothing) and stay within 3x of them
+    (measured: 1.8x on 3 ranks, 2.4x on 5)."""
+    _needs_ranks(n)
+    proc = _launch(n, "-c", SCHWARZ, str(tmp_path / "mpi.json"), "schwarz")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    got = json.loads((tmp_path / "mpi.json").read_text())
+    np.testing.assert_allclose(got["force"], serial_iterative["force"], rtol=RTOL, atol=RTOL)
+    np.testing.assert_allclose(got["volume"], serial_iterative["volume"], rtol=RTOL)
+    its, ref = sum(got["iterations"]), sum(serial_iterative["iterations"])
+    assert ref < its <= 3 * ref, (got["iterations"], serial_iterative["iterations"])
+
+
+#: Build the Schwarz preconditioner of the squeeze's velocity block on a coarse distributed mesh
+#: and check it as an operator: symmetric, positive, the same for a distributed and a cumulated
+#: input; rank 0 prints the relative deviations as JSON.
+SCHWARZ_OPERATOR = """
+import json
+import numpy as np
+from ngsolve import InnerProduct
+from ngsolve.la import PARALLEL_STATUS
+from fiberflow.fem import parallel as par
+from fiberflow.fem.material import ElementLaw, model_object
+from fiberflow.fem.mesh import cylinder_mesh
+from fiberflow.fem.nonlinear import NonlinearIteration
+from fiberflow.fem.squeeze import paper_A0, squeeze_flow
+comm = par.world()
+cm = cylinder_mesh(maxh=15.0, comm=comm)
+law = ElementLaw(model_object("tensorial", None, 99.0), "IBOF")
+fe = squeeze_flow(cm, law, bc="slip", update=lambda A, L, ds: A, nonlinear=NonlinearIteration(),
+                  eta_ref=1e5, friction=1e-6, solver="iterative", preconditioner="schwarz")
+S = fe.S
+S.set_viscosity(law.secant(np.broadcast_to(paper_A0(), (fe.ne, 3, 3)).copy(), None))
+S.a_v.Assemble()
+pre = par.SchwarzPreconditioner(S.a_v.mat, ~S.dirichlet_mask(), S._rigid_dof_modes(), comm)
+op, mat = pre.operator(), S.a_v.mat
+def vec(seed, cumulate):
+    u = mat.CreateColVector()
+    u.FV().NumPy()[:] = np.random.default_rng(seed + 10 * comm.rank).standard_normal(len(u))
+    u.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
+    if cumulate:
+        u.Cumulate()
+    return u
+u, v = vec(1, True), vec(2, True)
+Pu, Pv = mat.CreateColVector(), mat.CreateColVector()
+op.Mult(u, Pu)
+op.Mult(v, Pv)
+a, b = InnerProduct(Pu, v), InnerProduct(u, Pv)
+d = vec(3, False)
+c = mat.CreateColVector()
+c.data = d
+c.Cumulate()
+Pd, Pc = mat.CreateColVector(), mat.CreateColVector()
+op.Mult(d, Pd)
+op.Mult(c, Pc)
+Pd.data -= Pc
+diff, ref = Pd.Norm(), Pc.Norm()
+pos = min(InnerProduct(Pu, u), InnerProduct(Pv, v))
+out = {"sym": abs(a - b) / abs(a), "dist": diff / ref, "positive": pos > 0,
+       "coarse": pre.coarse_size, "pieces": int(comm.allreduce(int(fe.ne > 0))),
+       "overlap": int(comm.allreduce(pre.n_ext)), "sent": int(comm.allreduce(pre.bytes_sent))}
+if comm.rank == 0:
+    print(json.dumps(out))
+"""
+
+
+def test_schwarz_operator_is_symmetric_positive_and_status_independent():
+    """On 4 ranks (3 pieces, slip plates: every piece floats in the plane, so the coarse space
+    carries the in-plane rigid motions): ``(P u, v) = (u, P v)`` and ``(P u, u) > 0`` to
+    rounding (1e-12: a sum of factored SPD local solves and a symmetrized coarse solve), and a
+    distributed input gives the result of its cumulated form (1e-12)."""
+    n = 4
+    _needs_ranks(n)
+    proc = _launch(n, "-c", SCHWARZ_OPERATOR, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    got = json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
+    assert got["sym"] < 1e-12 and got["dist"] < 1e-12 and got["positive"], got
+    assert got["coarse"] == 6 * got["pieces"] == 18  # six rigid motions per piece
+    assert got["overlap"] > 0 and got["sent"] > 0  # one layer of overlap, exchanged

@@ -26,6 +26,11 @@ Detection: :func:`world` first reads the launcher's environment (``PMI_SIZE`` fo
 Intel MPI, ``OMPI_COMM_WORLD_SIZE`` for Open MPI, ``MV2_COMM_WORLD_SIZE`` for MVAPICH) and imports
 ``mpi4py`` only when it says more than one rank, so a serial run never loads MPI.
 
+The iterative solver's distributed preconditioner (``preconditioner="schwarz"``):
+:class:`SchwarzPreconditioner`, two-level additive Schwarz with one subdomain per rank, its
+coarse space from :func:`rigid_modes`; it exchanges data with the neighbour ranks only (plus one
+small allreduce), so nothing of the velocity block is gathered to one rank.
+
 All reductions use ``allgather`` and combine the per-rank values in rank order, so every rank gets
 bit-identical results (the driver's control flow, e.g. a convergence test, must not diverge
 between ranks). The values are small (scalars, 3x3 tensors, outline points).
@@ -47,6 +52,7 @@ __all__ = [
     "MIN_RANKS",
     "MPICH_ABI_MAX_RANKS",
     "MPIError",
+    "SchwarzPreconditioner",
     "all_ranks",
     "check_pieces",
     "check_size",
@@ -59,6 +65,7 @@ __all__ = [
     "minimum",
     "rank",
     "request_handle_bytes",
+    "rigid_modes",
     "rim_vertices",
     "stop_together",
     "total",
@@ -335,3 +342,317 @@ def distribute_mesh(build: Callable[[], Any], comm: Any) -> Any:
     if error is not None:
         raise MPIError(f"rank 0 could not build the mesh: {error}")
     return ngm.Mesh.Receive(comm)
+
+
+# -------------------------------------------------------------------- distributed preconditioner
+#: Relative eigenvalue below which a coarse mode of the Schwarz preconditioner counts as null
+#: (rounding level of the diagonally scaled coarse matrix).
+COARSE_CUT = 1e-13
+
+
+def rigid_modes(xyz: Array, dim: int) -> Array:
+    """The rigid motions at the points ``xyz`` (n, dim): ``(n, dim, m)`` with ``m = 6`` in 3D
+    (three translations, three rotations about the origin) and ``m = 3`` in 2D. Every rank
+    evaluates the same functions (no rank-local centre), so the values at a shared point agree."""
+    x = np.asarray(xyz, dtype=float).reshape(-1, dim)
+    n = len(x)
+    if dim == 2:
+        modes = np.zeros((n, 2, 3))
+        modes[:, 0, 0] = modes[:, 1, 1] = 1.0
+        modes[:, 0, 2], modes[:, 1, 2] = -x[:, 1], x[:, 0]
+        return modes
+    modes = np.zeros((n, 3, 6))
+    for c in range(3):
+        modes[:, c, c] = 1.0
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):  # rotation about e_k: u = e_k x x
+        modes[:, i, 3 + k], modes[:, j, 3 + k] = -x[:, j], x[:, i]
+    return modes
+
+
+def _csr(mat: Any) -> tuple[Array, NDArray[np.int64], NDArray[np.int64]]:
+    """Values, column indices and row pointers of an NGSolve sparse matrix (64-bit indices)."""
+    vals, cols, ptr = mat.CSR()
+    return (np.asarray(vals, dtype=float), np.asarray(cols).astype(np.int64),
+            np.asarray(ptr).astype(np.int64))  # fmt: skip
+
+
+def _local_factor(M: Any) -> Callable[[Array], Array]:
+    """``b -> M^-1 b`` for a local sparse SPD matrix (scipy CSR): MKL PARDISO when the ``mkl``
+    wheel is installed (:mod:`fiberflow.fem.pardiso`), else SuperLU (scipy)."""
+    from . import pardiso
+
+    if pardiso.available():
+        return pardiso.PardisoCholesky(M).solve
+    from scipy.sparse.linalg import splu
+
+    return splu(M.tocsc()).solve
+
+
+def _exchange(comm: Any, send: dict[int, Any]) -> dict[int, Any]:
+    """Send ``send[q]`` to each rank ``q`` and receive what each of them sends back (non-blocking
+    sends, so the order of the neighbours does not matter)."""
+    reqs = [comm.isend(obj, dest=q, tag=7301) for q, obj in send.items()]
+    got = {q: comm.recv(source=q, tag=7301) for q in send}
+    for r in reqs:
+        r.wait()
+    return got
+
+
+class SchwarzPreconditioner:
+    """Two-level additive Schwarz preconditioner of a distributed SPD matrix, one subdomain per
+    rank, no gather of the matrix.
+
+    ``P = Z A0^+ Z^T + sum_p R_p^T A_p^-1 R_p`` (Toselli & Widlund 2005, *Domain Decomposition
+    Methods*, Springer, sections 3.2 and 3.10; Smith, Bjorstad & Gropp 1996, chapter 2):
+
+    * ``A_p``: the **assembled** matrix restricted to the free dofs of rank ``p``'s piece (the
+      closure of its elements: interior and interface dofs), i.e. a Dirichlet problem on the
+      piece. NGSolve stores each rank's element contributions only (``local_mat``); the entries
+      between two dofs that ``p`` shares with a neighbour ``q`` get ``q``'s contributions in one
+      exchange with each neighbour. ``A_p`` is factored locally (PARDISO or SuperLU).
+    * ``Z``: the coarse space of Nicolaides (1987, SIAM J. Numer. Anal. 24:381) for elasticity:
+      per piece, the rigid motions (:func:`rigid_modes`, of the current vertex positions)
+      multiplied by the partition of unity ``1 / (number of ranks holding the dof)``; they are
+      linear, so in NGSolve's hierarchical P2 basis only vertex dofs carry them.
+      ``A0 = Z^T A Z = sum_p (R_p Z)^T A_p^N (R_p Z)`` (``A_p^N``: the rank's unassembled local
+      matrix) is small (``m`` modes times ranks), summed over all ranks and pseudo-inverted on
+      every rank.
+
+    Parameters: ``mat``: the assembled ``ngsolve.la.ParallelMatrix`` (full storage); ``free``:
+    this rank's free dofs (bool, local numbering); ``modes``: ``(n_local, m)`` rigid motions at
+    the local dofs (zero at the edge dofs) or ``None`` for the one-level method; ``comm``: the
+    mpi4py communicator.
+
+    ``apply(x, y)`` (the operator as ``ngsolve.BaseMatrix``: :meth:`operator`) takes a
+    distributed or cumulated vector and returns a cumulated one. Counters: ``applications``,
+    ``bytes_sent`` (by this rank, in the applications' vector exchanges, estimated from the
+    shared dofs, 8 bytes a value) and ``setup_bytes`` (the matrix entries sent at setup).
+    """
+
+    def __init__(self, mat: Any, free: ArrayLike, modes: Array | None, comm: Any, *,
+                 overlap: int = 1) -> None:  # fmt: skip
+        import scipy.sparse as sp
+
+        if overlap not in (0, 1):
+            raise ValueError(f"overlap must be 0 or 1, got {overlap!r}")
+        self.comm, self.mat, self.overlap = comm, mat, overlap
+        pd = mat.row_pardofs
+        vals, cols, ptr = _csr(mat.local_mat)
+        n = len(ptr) - 1
+        self.n = n
+        M = sp.csr_matrix((vals, cols, ptr), shape=(n, n))
+        is_free = np.asarray(free, dtype=bool)[:n]
+        nbrs = [int(q) for q in pd.ExchangeProcs()]
+        shared = {q: np.asarray(pd.Proc2Dof(q), dtype=np.int64) for q in nbrs}
+        glob = np.asarray(pd.EnumerateGlobally(None)[0], dtype=np.int64)[:n]
+        self.mult = np.ones(n)  # ranks holding each dof
+        for idx in shared.values():
+            self.mult[idx] += 1.0
+        self.shared_values = int(sum(len(i) for i in shared.values()))
+        A, ext_free = self._assembled(M, glob, shared, is_free)
+        self.free = np.nonzero(is_free)[0]
+        self._free_ext = np.nonzero(np.concatenate([is_free, ext_free]))[0]
+        Af = A[self._free_ext][:, self._free_ext].tocsr()
+        self.local_dofs = len(self._free_ext)
+        self.local_nnz = int(Af.nnz)
+        self._solve = _local_factor(Af) if len(self._free_ext) else (lambda b: b)
+        del A
+        self._coarse(M, modes, nbrs, shared)
+        self.applications = 0
+        self.bytes_sent = 0
+
+    def _assembled(self, M: Any, glob: NDArray, shared: dict[int, NDArray],
+                   is_free: NDArray) -> tuple[Any, NDArray]:  # fmt: skip
+        """The assembled matrix on this rank's dofs and, with ``overlap``, on one layer of the
+        neighbours' dofs (matrix-graph neighbours of the shared dofs): this rank's ``M`` plus
+        each neighbour's local matrix on the dofs it shares with this rank and their graph
+        neighbours. Returns it (numbered: own dofs, then the extension) and the extension's free
+        flags; sets up the per-application exchange of the extension values."""
+        import scipy.sparse as sp
+
+        C = M.tocoo()
+        send, self._ext_to = {}, {}
+        for q, idx in shared.items():
+            S = np.unique(np.concatenate([idx, M[idx].indices])) if self.overlap else idx
+            ext = np.setdiff1d(S, idx)  # this rank's dofs in q's extension
+            self._ext_to[q] = ext
+            on = np.zeros(self.n, dtype=bool)
+            on[S] = True
+            keep = on[C.row] & on[C.col]
+            send[q] = (glob[C.row[keep]], glob[C.col[keep]], C.data[keep], glob[ext], is_free[ext])
+        self.setup_bytes = int(sum(24 * len(s[2]) + 9 * len(s[3]) for s in send.values()))
+        got = _exchange(self.comm, send)
+        eg = np.concatenate([g[3] for g in got.values()] + [np.zeros(0, np.int64)])
+        ef = np.concatenate([g[4] for g in got.values()] + [np.zeros(0, bool)])
+        ext_glob, first = np.unique(eg, return_index=True)
+        ext_free = ef[first]
+        order = np.argsort(glob)
+
+        def local(g: NDArray) -> NDArray:
+            """Extended local numbers of the global dofs ``g`` (own dofs first)."""
+            pos = np.minimum(np.searchsorted(glob, g, sorter=order), max(self.n - 1, 0))
+            own = glob[order[pos]] == g if self.n else np.zeros(len(g), bool)
+            out = self.n + np.searchsorted(ext_glob, g)
+            out[own] = order[pos[own]]
+            return out
+
+        self.n_ext = len(ext_glob)
+        self._recv_at, self._give_back = {}, {}
+        taken = np.zeros(self.n_ext, dtype=bool)
+        for q in sorted(got):  # an extension dof held by several neighbours goes back to one
+            at = local(got[q][3])
+            self._recv_at[q] = at
+            back = ~taken[at - self.n]
+            taken[at - self.n] = True
+            self._give_back[q] = back
+        rows, cols, vals = [C.row], [C.col], [C.data]
+        for gi, gj, v, *_ in got.values():
+            rows.append(local(gi))
+            cols.append(local(gj))
+            vals.append(v)
+        N = self.n + self.n_ext
+        A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(N, N))  # fmt: skip
+        return A, ext_free
+
+    def _swap(self, send: dict[int, Array], sizes: dict[int, int]) -> dict[int, Array]:
+        """Exchange float arrays with the neighbours (``sizes``: what each one sends)."""
+        from mpi4py import MPI
+
+        reqs = [self.comm.Isend(np.ascontiguousarray(v), dest=q, tag=7302)
+                for q, v in send.items()]  # fmt: skip
+        got = {}
+        for q, k in sizes.items():
+            got[q] = np.empty(k)
+            self.comm.Recv(got[q], source=q, tag=7302)
+        MPI.Request.Waitall(reqs)
+        self.bytes_sent += 8 * int(sum(len(v) for v in send.values()))
+        return got
+
+    def _coarse(self, M: Any, modes: Array | None, nbrs: list[int],
+                shared: dict[int, NDArray]) -> None:  # fmt: skip
+        """The coarse basis on this rank's dofs and the pseudo-inverse of ``A0``."""
+        self.Z = None
+        if modes is None:
+            return
+        m = modes.shape[1]
+        size, me = self.comm.size, self.comm.rank
+        ranks = [me, *nbrs]
+        Z = np.zeros((self.n, m * len(ranks)))
+        phi = np.zeros(self.n)
+        phi[self.free] = 1.0 / self.mult[self.free]
+        Z[:, :m] = phi[:, None] * modes
+        for k, q in enumerate(nbrs, start=1):
+            idx = shared[q]
+            Z[idx, k * m:(k + 1) * m] = phi[idx, None] * modes[idx]
+        self.columns = np.concatenate([np.arange(q * m, (q + 1) * m) for q in ranks])
+        A0 = np.zeros((size * m, size * m))
+        A0[np.ix_(self.columns, self.columns)] = Z.T @ (M @ Z)
+        A0 = self.comm.allreduce(A0)
+        A0 = 0.5 * (A0 + A0.T)
+        # ranks without free dofs (rank 0) give zero rows; the rest is inverted in the scaled
+        # eigenbasis. Slip plates leave the in-plane rigid motions nearly singular (the tiny
+        # tangential penalty): those are the modes the coarse space is for, so only eigenvalues
+        # at rounding level (COARSE_CUT of the largest, after diagonal scaling) are dropped.
+        live = np.nonzero(np.diag(A0) > 0.0)[0]
+        s = 1.0 / np.sqrt(np.diag(A0)[live])
+        w, U = np.linalg.eigh(s[:, None] * A0[np.ix_(live, live)] * s[None, :])
+        keep = w > COARSE_CUT * max(float(w.max(initial=0.0)), 0.0)
+        V = s[:, None] * U[:, keep]
+        self.A0_pinv = np.zeros_like(A0)
+        self.A0_pinv[np.ix_(live, live)] = (V / w[keep]) @ V.T
+        self.coarse_size = int(keep.sum())
+        self.Z = Z
+
+    def _split(self, x: Any) -> tuple[Array, Array]:
+        """Cumulated (full) and distributed local values of ``x``."""
+        from ngsolve.la import PARALLEL_STATUS
+
+        xv = x.FV().NumPy()
+        if x.GetParallelStatus() != PARALLEL_STATUS.DISTRIBUTED:
+            return xv.copy(), xv / self.mult  # one distributed representation of x
+        xc = x.CreateVector()
+        xc.data = x
+        xc.Cumulate()
+        self.bytes_sent += 8 * self.shared_values
+        return xc.FV().NumPy().copy(), xv.copy()
+
+    def _local(self, xl: Array) -> Array:
+        """``sum_p R_p^T A_p^-1 R_p x`` from the cumulated local values of ``x``; cumulated."""
+        from ngsolve.la import PARALLEL_STATUS
+
+        xe = np.zeros(self.n + self.n_ext)
+        xe[: self.n] = xl
+        if self.overlap:
+            sizes = {q: len(at) for q, at in self._recv_at.items()}
+            got = self._swap({q: xl[ext] for q, ext in self._ext_to.items()}, sizes)
+            for q, v in got.items():
+                xe[self._recv_at[q]] = v
+        ze = np.zeros_like(xe)
+        ze[self._free_ext] = self._solve(xe[self._free_ext])
+        z = self.mat.CreateColVector()
+        zv = z.FV().NumPy()
+        zv[:] = ze[: self.n]
+        if self.overlap:
+            back = {q: np.where(self._give_back[q], ze[at], 0.0) for q, at in self._recv_at.items()}
+            got = self._swap(back, {q: len(ext) for q, ext in self._ext_to.items()})
+            for q, v in got.items():
+                np.add.at(zv, self._ext_to[q], v)
+        z.SetParallelStatus(PARALLEL_STATUS.DISTRIBUTED)
+        z.Cumulate()
+        self.bytes_sent += 8 * self.shared_values
+        return z.FV().NumPy().copy()
+
+    def _coarse_solve(self, xd: Array) -> Array:
+        """``Z A0^+ Z^T x`` from the distributed values of ``x``, cumulated (one allreduce)."""
+        c = np.zeros(self.A0_pinv.shape[0])
+        c[self.columns] = self.Z.T @ xd
+        c = self.comm.allreduce(c)
+        self.bytes_sent += 8 * len(c)
+        return self.Z @ (self.A0_pinv @ c)[self.columns]
+
+    def apply(self, x: Any, y: Any) -> None:
+        """``y = P x`` (see the class docstring); ``x`` distributed or cumulated, ``y``
+        cumulated."""
+        from ngsolve.la import PARALLEL_STATUS
+
+        self.applications += 1
+        xl, xd = self._split(x)
+        out = self._local(xl)
+        if self.Z is not None:
+            out += self._coarse_solve(xd)
+        y.FV().NumPy()[:] = out
+        y.SetParallelStatus(PARALLEL_STATUS.CUMULATED)
+
+    def operator(self) -> Any:
+        """The preconditioner as an ``ngsolve.BaseMatrix`` on the matrix's vectors."""
+        return _Operator.of(self.mat, self.apply)
+
+
+class _Operator:
+    """Wrap ``apply(x, y)`` with the matrix ``mat``'s vectors as an ``ngsolve.BaseMatrix``."""
+
+    @staticmethod
+    def of(mat: Any, apply: Callable[[Any, Any], None]) -> Any:
+        from ngsolve import BaseMatrix
+
+        class _Op(BaseMatrix):
+            def IsComplex(self) -> bool:  # noqa: N802  (NGSolve's names)
+                return False
+
+            def Height(self) -> int:  # noqa: N802
+                return mat.height
+
+            def Width(self) -> int:  # noqa: N802
+                return mat.width
+
+            def CreateColVector(self):  # noqa: N802
+                return mat.CreateColVector()
+
+            def CreateRowVector(self):  # noqa: N802
+                return mat.CreateRowVector()
+
+            def Mult(self, x, y) -> None:  # noqa: N802
+                apply(x, y)
+
+        return _Op()

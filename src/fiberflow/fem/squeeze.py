@@ -274,9 +274,9 @@ def squeeze_flow(cm: CylinderMesh, law: ElementLaw, *, bc: str, update: Callable
                  flow_class: Callable[..., LagrangianFlow] = LagrangianFlow,
                  **solver: Any) -> LagrangianFlow:  # fmt: skip
     """The Lagrangian flow of a squeeze on ``cm``: plates, curved side, solver options
-    (``graddiv``, ``solver``, ``tol``, ``factor``, ``direct``); slip and friction plates get the
-    tangential penalty ``kappa = friction * eta_ref / height`` that removes the in-plane rigid
-    modes."""
+    (``graddiv``, ``solver``, ``tol``, ``factor``, ``direct``, ``preconditioner``); slip and
+    friction plates get the tangential penalty ``kappa = friction * eta_ref / height`` that
+    removes the in-plane rigid modes."""
     kappa = friction * eta_ref / cm.height if bc != "noslip" else 0.0
     conditions = plate_conditions(cm, bc, kappa, k_plates)
     flow = flow_class(cm.mesh, conditions, law, dim=3, orientation=update,
@@ -521,7 +521,7 @@ def _flow(kw: dict, cm: CylinderMesh, vm: Any, comm: Any, fe_factory: Callable |
                         k_plates=(k, k if k_bottom is None else k_bottom),
                         flow_class=fe_factory or LagrangianFlow, graddiv=kw["graddiv"],
                         solver=kw["solver"], tol=kw["linear_tol"], factor=kw["factor"],
-                        direct=kw["direct"])  # fmt: skip
+                        direct=kw["direct"], preconditioner=kw["preconditioner"])  # fmt: skip
 
 
 def _meta(kw: dict, vm: Any, cm: CylinderMesh, flow: LagrangianFlow, n_steps: int,
