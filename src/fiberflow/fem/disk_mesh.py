@@ -219,7 +219,10 @@ def disk_mesh(
         raise ValueError(f"layers must be even and >= 2 (the midplane is a vertex level), "
                          f"got {layers!r}")  # fmt: skip
     sides = {"gate": (gate, -1.0), "front": (front, 1.0)}
-    ng = layered_prisms(pts, tris, sides, gap, layers, "bottom", material="charge")
+    # one split handedness through the gap: the reflected lower half (fem/mesh.py) made the
+    # Newtonian front's two-fold asymmetry 7e-4 instead of below 1e-4 (the disk study's bound)
+    ng = layered_prisms(pts, tris, sides, gap, layers, "bottom", material="charge",
+                        mirror=False)  # fmt: skip
     npl = len(pts)
     fronts = {"bottom": front, "mid": front + (layers // 2) * npl, "top": front + layers * npl}
     gates = np.concatenate([gate + k * npl for k in range(layers + 1)])

@@ -173,21 +173,23 @@ def _edge_normals(pts: NDArray, ring: NDArray) -> NDArray:
 
 
 def layered_prisms(pts: NDArray, tris: NDArray, sides: dict[str, tuple[NDArray, float]],
-                   h: float, layers: int, bottom: str, material: str = "sample"):  # fmt: skip
+                   h: float, layers: int, bottom: str, material: str = "sample",
+                   mirror: bool = True):  # fmt: skip
     """Extrude a plane triangulation (points (n, 2), triangles) to height ``h`` in ``layers``
     layers of prisms split into tetrahedra (vertex ``i`` of level ``k`` is ``i + k n``).
 
     Boundaries: ``bottom`` (``z = 0``), ``top`` (``z = h``) and one lateral region per entry of
     ``sides``: name -> (boundary ring in order, ``+1`` for an outer boundary, ``-1`` for a hole).
-    Unless ``bottom`` is the symmetry plane ``"mid"``, the lower half of the layers is split with
-    the reflected rule, so the mesh is symmetric about ``z = h/2``. Returns the netgen mesh.
+    With ``mirror``, unless ``bottom`` is the symmetry plane ``"mid"``, the lower half of the
+    layers is split with the reflected rule, so the mesh is symmetric about ``z = h/2``. Returns
+    the netgen mesh.
     """
     import netgen.meshing as ngm
 
     npl = len(pts)
     z = np.linspace(0.0, h, layers + 1)
     xyz = np.concatenate([np.column_stack([pts, np.full(npl, zk)]) for zk in z])
-    mirrored = 0 if bottom == "mid" else layers // 2
+    mirrored = layers // 2 if mirror and bottom != "mid" else 0
     tets = orient_tets(split_prisms(tris, layers, npl, mirrored), xyz)
     m = ngm.Mesh(dim=3)
     m.AddPoints(np.ascontiguousarray(xyz))
