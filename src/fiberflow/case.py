@@ -639,6 +639,11 @@ class Material:
         None, "anisotropy parameter beta = R_s - 1", number(-1, lo_open=True), ALL,
         toml="material.beta", auto=f"rs - 1; {RS - 1:g} when neither is given",
         to_kw=_beta)  # fmt: skip
+    iiso_length: float | None = param(
+        None, "regularization length: the viscosity is evaluated from the element rates averaged "
+        "over this length (fiberflow.fem.smoothing; Picard/Anderson only)",
+        number(0, MAX_LENGTH, lo_open=True), ("squeeze",), toml="material.iiso_length",
+        unit="mm", auto="off (the local law)")  # fmt: skip
 
 
 @dataclass(frozen=True)

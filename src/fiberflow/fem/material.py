@@ -10,6 +10,7 @@ viscosity from the model (:mod:`fiberflow.viscosity`), stored as a 6x6 Mandel ma
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -35,11 +36,27 @@ class ElementLaw:
     """A viscosity model and a closure, evaluated element-wise.
 
     ``model`` is a :mod:`fiberflow.viscosity` model object, ``closure`` a closure name.
+    ``rate_filter``: ``D -> Dbar``, the rates the viscosity is evaluated at (the nonlocal average
+    of :mod:`fiberflow.fem.smoothing`; ``None``: the element's own rate). With a filter the law
+    has no tangent here (its Jacobian couples the elements): Picard/Anderson only.
     """
 
-    def __init__(self, model: Any, closure: str) -> None:
+    def __init__(self, model: Any, closure: str,
+                 rate_filter: Callable[[Array], Array] | None = None) -> None:  # fmt: skip
         self.model, self.closure = model, closure
+        self.rate_filter = rate_filter
         self._moment = moment_closure(closure)
+
+    def _rates(self, D: Array | None) -> Array | None:
+        """The rates the viscosity sees: ``rate_filter(D)`` when there is one."""
+        if D is None or self.rate_filter is None or self.linear:
+            return D
+        return self.rate_filter(np.asarray(D, dtype=float))
+
+    def _no_filter(self, what: str) -> None:
+        if self.rate_filter is not None and not self.linear:
+            raise ValueError(f"{what} is not available with a nonlocal rate average "
+                             "(iiso_length): use nonlinear = 'anderson' or 'picard'")  # fmt: skip
 
     @property
     def linear(self) -> bool:
@@ -52,10 +69,11 @@ class ElementLaw:
 
     def secant(self, A: Array, D: Array | None) -> Array:
         """Mandel 6x6 secant viscosity per element (Pa s); ``D`` is ignored by a linear law."""
-        return self._chunked(A, D, tangent=False)
+        return self._chunked(A, self._rates(D), tangent=False)
 
     def tangent(self, A: Array, D: Array) -> Array:
         """Mandel 6x6 tangent ``d tau / d D`` per element (minor-symmetrized in ``(k, l)``)."""
+        self._no_filter("the pointwise Newton tangent")
         return self._chunked(A, D, tangent=True)
 
     def secant_derivative(self, A: Array, D: Array) -> Array:
@@ -68,6 +86,7 @@ class ElementLaw:
         paper eqs. 7-8) gives ``N = 2 Idev (x) d eta_iiso/dD`` exactly; any other law central
         differences of :meth:`secant` with the step :data:`FD_STEP` times ``|D|``.
         """
+        self._no_filter("the exact Newton tangent")
         D = np.asarray(D, dtype=float)
         out = np.zeros((len(A), 6, 6, 6))
         if self.linear:
@@ -88,6 +107,7 @@ class ElementLaw:
         :meth:`secant_derivative`). ``N = V0 (x) g``."""
         if self.linear or not hasattr(self.model, "eta_gradient"):
             return None
+        self._no_filter("the exact Newton tangent")
         g = np.empty((len(A), 6))
         for i in range(0, len(A), VISCOSITY_CHUNK):
             s = slice(i, i + VISCOSITY_CHUNK)
@@ -139,7 +159,7 @@ class ElementLaw:
         """The dissipation-equivalent scalar viscosity ``eta (1 + 2 beta d:AA[d])`` per element
         (paper eq. 7; ``eta`` for a Newtonian law), for output."""
         beta = getattr(self.model, "beta", 0.0)
-        return eta_iiso(D, self.fourth_moment(A), self.model.eta, beta)
+        return eta_iiso(self._rates(D), self.fourth_moment(A), self.model.eta, beta)
 
 
 def moment_closure(closure: str) -> str:

@@ -53,6 +53,7 @@ from .motion import PlateMotion, smooth_step, total_time
 from .nonlinear import NonlinearIteration
 from .run import Run, checkpoint_name, resume_found
 from .size import check_size
+from .smoothing import flow_rate_filter
 
 __all__ = [
     "AccuracyError",
@@ -509,17 +510,27 @@ def _flow(kw: dict, cm: CylinderMesh, vm: Any, comm: Any, fe_factory: Callable |
     key = closure_name(kw["closure"])
     eta_ref = reference_viscosity(vm, EQUIBIAXIAL * kw["plate_speed"] / kw["h0"])
     tol = kw["nl_tol"] if kw["nl_tol"] is not None else (1e-4 if kw["bc"] == "noslip" else 1e-6)
-    it = NonlinearIteration(kw["nonlinear"], tol, kw["max_nonlinear"], kw["picard_steps"])
+    length = kw["iiso_length"]
+    method = kw["nonlinear"]
+    if length is not None and method == "newton":
+        raise ValueError("nonlinear = 'newton' is not available with iiso_length (the nonlocal "
+                         "average couples the elements): use 'auto', 'anderson' or 'picard'")
+    if length is not None and method == "auto":
+        method = "anderson"  # 'auto' without a Newton tangent
+    it = NonlinearIteration(method, tol, kw["max_nonlinear"], kw["picard_steps"])
     model, params = kw["orientation_model"], {"xi": kw["xi"], "Ci": kw["Ci"]}
     update = (orientation_update(model, key, comm, **params) if orientation_step is None
               else custom_update(orientation_step, model, key, **params))  # fmt: skip
     k = kw["plate_friction"]
     k_bottom = kw["plate_friction_bottom"]
-    return squeeze_flow(cm, ElementLaw(vm, key), bc=kw["bc"], update=update, nonlinear=it,
+    flow = squeeze_flow(cm, ElementLaw(vm, key), bc=kw["bc"], update=update, nonlinear=it,
                         eta_ref=eta_ref, friction=kw["friction"],
                         k_plates=(k, k if k_bottom is None else k_bottom),
                         flow_class=fe_factory or LagrangianFlow, graddiv=kw["graddiv"],
                         solver=kw["solver"], tol=kw["linear_tol"], factor=kw["factor"])  # fmt: skip
+    if length is not None:
+        flow.law.rate_filter = flow_rate_filter(flow, length, mirror=cm.symmetric)
+    return flow
 
 
 def _meta(kw: dict, vm: Any, cm: CylinderMesh, flow: LagrangianFlow, n_steps: int,
@@ -527,7 +538,7 @@ def _meta(kw: dict, vm: Any, cm: CylinderMesh, flow: LagrangianFlow, n_steps: in
     """The run's parameters as written to ``results.json`` and checked on resume."""
     names = ("xi", "Ci", "h0", "r0", "bc", "symmetric", "compression", "plate_speed", "ramp",
              "graddiv", "friction", "orientation_model", "integrator", "plate_friction",
-             "plate_friction_bottom")  # fmt: skip
+             "plate_friction_bottom", "iiso_length")  # fmt: skip
     meta = {"A0": kw["A0"], "model": type(vm).__name__, "eta": str(vm.eta),
             "beta": getattr(vm, "beta", None), "closure": closure_name(kw["closure"]),
             "maxh": cm.maxh, "layers": cm.layers, "mesh_kind": cm.kind, "n_steps": n_steps,
