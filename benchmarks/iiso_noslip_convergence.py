@@ -55,7 +55,11 @@ from fiberflow.verify.estimate import estimate_convergence
 H0, R0, BETA, ETA, SPEED = 6.0, 30.0, 99.0, 1.0e5, 1.0
 EQUIBIAXIAL = np.diag([0.5, 0.5, -1.0])
 #: (maxh mm, layers through the half thickness): refined in plane and through the thickness.
-MESHES = ((6.0, 2), (4.0, 3), (3.0, 4), (2.0, 6), (1.5, 8))
+MESHES = ((6.0, 2), (4.0, 3), (3.0, 4), (2.4, 5), (2.0, 6))
+#: Refinement in one direction only: through the thickness at maxh 6, in plane at 3 layers.
+SWEEPS = {"uniform": MESHES,
+          "layers": ((6.0, 1), (6.0, 2), (6.0, 3), (6.0, 4), (6.0, 6), (6.0, 8)),
+          "inplane": ((8.0, 3), (6.0, 3), (4.0, 3), (3.0, 3), (2.0, 3))}
 LENGTHS = (1.0, 2.0)
 
 
@@ -213,88 +217,223 @@ def plot_force(rows: list[dict[str, Any]], out: Path) -> None:
 
 
 def plot_slices(runs: list[dict[str, Any]], out: Path, name: str) -> None:
-    """``eta_iiso / eta`` and ``LH / eta`` on the slice ``|y| < maxh/2`` (x against z)."""
+    """``eta_iiso / eta`` and ``LH / eta`` on the slice ``|y| < maxh/2`` (x against z), and
+    ``eta_iiso / eta`` of the element layer at the plate (plan view)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
-    fig, axes = plt.subplots(len(runs), 2, figsize=(9.5, 1.7 * len(runs) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(len(runs), 3, figsize=(13, 2.6 * len(runs) + 0.4), squeeze=False,
+                             gridspec_kw={"width_ratios": [2.2, 2.2, 1]})  # fmt: skip
     for row, r in zip(axes, runs, strict=True):
-        sel = np.abs(r["x"][:, 1]) < 0.5 * r["maxh"]
+        sel = (np.abs(r["x"][:, 1]) < 0.5 * r["maxh"]) & (r["x"][:, 0] > 0)
         x, z = r["x"][sel, 0], r["x"][sel, 2]
         lab = f"maxh {r['maxh']:g}, {r['layers']} layers" + (
             f", l = {r['length']:g} mm" if r["length"] is not None else "")
-        s1 = row[0].scatter(x, z, c=r["eta"][sel], s=6, cmap="viridis", vmin=1, vmax=40)
+        s1 = row[0].scatter(x, z, c=r["eta"][sel], s=14, marker="s", cmap="viridis",
+                            vmin=1.0, vmax=float(np.percentile(r["eta"], 99)))  # fmt: skip
         row[0].set_title(f"eta_iiso / eta ({lab})", fontsize=8)
         lh = r["lh"][sel]
-        s2 = row[1].scatter(x, z, c=lh, s=6, cmap="RdBu",
+        s2 = row[1].scatter(x, z, c=lh, s=14, marker="s", cmap="RdBu",
                             norm=TwoSlopeNorm(0.0, min(lh.min(), -1.0), max(lh.max(), 1.0)))
-        row[1].set_title(f"min LH / eta of the local tangent ({lab})", fontsize=8)
-        for ax, s in ((row[0], s1), (row[1], s2)):
+        row[1].set_title(f"min LH / eta, local IISO tangent ({lab})", fontsize=8)
+        for ax, sc in ((row[0], s1), (row[1], s2)):
+            ax.set_xlim(0, R0)
             ax.set_ylim(0, H0 / 2)
-            ax.set_aspect(2.5)
-            ax.set_xlabel("x (mm)", fontsize=7)
+            ax.set_aspect(3.0)
+            ax.set_xlabel("x (mm), slice |y| < maxh/2", fontsize=7)
             ax.set_ylabel("z (mm)", fontsize=7)
             ax.tick_params(labelsize=6)
-            fig.colorbar(s, ax=ax, shrink=0.8).ax.tick_params(labelsize=6)
+            fig.colorbar(sc, ax=ax, shrink=0.8).ax.tick_params(labelsize=6)
+        top = r["x"][:, 2] > (H0 / 2) * (1.0 - 1.0 / r["layers"])  # the plate's element layer
+        sc = row[2].scatter(r["x"][top, 0], r["x"][top, 1], c=r["eta"][top], s=4, cmap="viridis")
+        row[2].set_aspect(1.0)
+        row[2].set_title("eta_iiso / eta, layer at the plate (plan)", fontsize=8)
+        row[2].tick_params(labelsize=6)
+        fig.colorbar(sc, ax=row[2], shrink=0.8).ax.tick_params(labelsize=6)
     fig.tight_layout()
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
 
 
 # ------------------------------------------------------------------------------------ main
+def _tag(model: str, maxh: float, layers: int, length: float | None, guess: str) -> str:
+    return f"{model}_m{maxh:g}_L{layers}_l{length if length is not None else 0:g}_{guess}"
+
+
+def _record(out: Path, r: dict[str, Any], row: dict[str, Any]) -> None:
+    """Append the run's row to ``rows.jsonl`` and its element fields to ``fields/<tag>.npz``."""
+    tag = _tag(row["model"], row["maxh"], row["layers"], row["length"], row["guess"])
+    if "x" in r:
+        (out / "fields").mkdir(exist_ok=True)
+        np.savez_compressed(out / "fields" / f"{tag}.npz", x=r["x"], eta=r["eta"],
+                            lh=r.get("lh", np.zeros(0)), vol=r["vol"])  # fmt: skip
+    with open(out / "rows.jsonl", "a", encoding="utf-8") as f:
+        f.write(json.dumps(row | {"tag": tag}, default=float) + "\n")
+
+
+def _done(out: Path) -> dict[str, dict[str, Any]]:
+    path = out / "rows.jsonl"
+    if not path.exists():
+        return {}
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return {r["tag"]: r for r in rows}
+
+
+def run_sweep(out: Path, meshes: tuple[tuple[float, int], ...], lengths: list[float],
+              guesses: bool, iterative_from: int) -> None:  # fmt: skip
+    """The initial solves on ``meshes`` (resumed: a run in ``rows.jsonl`` is not redone)."""
+    for k, (maxh, layers) in enumerate(meshes):
+        done = _done(out)
+        solver = "iterative" if k >= iterative_from else "direct"
+        jobs: list[dict[str, Any]] = [{}] + [{"length": ell} for ell in lengths]
+        if guesses:
+            jobs.insert(1, {"guess": "tensorial"})
+        todo = [j for j in jobs if _tag("iiso", maxh, layers, j.get("length"),
+                                        j.get("guess", "isotropic")) not in done]  # fmt: skip
+        ttag = _tag("tensorial", maxh, layers, None, "isotropic")
+        if not todo and ttag in done:
+            continue
+        tens = initial_solve("tensorial", maxh, layers, solver=solver)
+        if ttag not in done:
+            _record(out, tens, summarize(tens))
+        for job in todo:
+            if job.get("guess") == "tensorial":
+                job = job | {"D_guess": tens["D"]}
+            try:
+                r = initial_solve("iiso", maxh, layers, solver=solver, **job)
+            except SimulationError as e:  # an unconverged iteration is a result of the study
+                row = {"model": "iiso", "maxh": maxh, "layers": layers,
+                       "length": job.get("length"), "guess": job.get("guess", "isotropic"),
+                       "force": math.nan, "error": str(e)}  # fmt: skip
+                _record(out, {}, row)
+                print(json.dumps(row), flush=True)
+                continue
+            row = summarize(r) | {"ratio_to_tensorial": r["force"] / tens["force"],
+                                  "solver": solver}  # fmt: skip
+            _record(out, r, row)
+            print(json.dumps({q: row[q] for q in ("model", "maxh", "layers", "length", "guess",
+                                                  "force", "solves", "ne", "seconds")}),
+                  flush=True)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True)
-    p.add_argument("--levels", type=int, default=len(MESHES), help="meshes of MESHES to run")
+    p.add_argument("--sweep", choices=sorted(SWEEPS), default="uniform",
+                   help="mesh sequence: uniform refinement, or layers / in-plane only")
+    p.add_argument("--levels", type=int, default=None, help="the first meshes of the sweep")
     p.add_argument("--lengths", type=float, nargs="*", default=list(LENGTHS))
+    p.add_argument("--no-guesses", action="store_true",
+                   help="leave out the IISO solve started from the tensorial rates")
     p.add_argument("--iterative-from", type=int, default=4,
                    help="first level solved with the iterative solver (MinRes + PARDISO)")
     p.add_argument("--transient", action="store_true", help="also the force at 7 and 14 %%")
     p.add_argument("--transient-levels", type=int, default=3)
+    p.add_argument("--report-only", action="store_true", help="tables and figures of the runs")
     a = p.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows, keep = [], {}
-    for k, (maxh, layers) in enumerate(MESHES[: a.levels]):
-        solver = "iterative" if k >= a.iterative_from else "direct"
-        tens = initial_solve("tensorial", maxh, layers, solver=solver)
-        rows.append(summarize(tens))
-        jobs = [{}, {"guess": "tensorial", "D_guess": tens["D"]}]
-        jobs += [{"length": ell} for ell in a.lengths]
-        for job in jobs:
-            try:
-                r = initial_solve("iiso", maxh, layers, solver=solver, **job)
-            except SimulationError as e:  # an unconverged iteration is a result of the study
-                rows.append({"model": "iiso", "maxh": maxh, "layers": layers,
-                             "length": job.get("length"), "guess": job.get("guess", "isotropic"),
-                             "force": math.nan, "error": str(e)})  # fmt: skip
-                print(json.dumps(rows[-1]), flush=True)
+    meshes = SWEEPS[a.sweep][: a.levels]
+    if not a.report_only:
+        run_sweep(out, meshes, a.lengths, not a.no_guesses, a.iterative_from)
+    if a.transient and not a.report_only:
+        done = {r.get("tag") for r in _transient_rows(out)}
+        for maxh, layers in meshes[: a.transient_levels]:
+            for model, ell in [("tensorial", None), ("iiso", None)] + [("iiso", x)
+                                                                      for x in a.lengths]:
+                tag = _tag(model, maxh, layers, ell, "transient")
+                if tag in done:
+                    continue
+                try:
+                    row = transient(maxh, layers, ell, model=model)
+                except SimulationError as e:
+                    row = {"model": model, "maxh": maxh, "layers": layers, "length": ell,
+                           "error": str(e)}  # fmt: skip
+                with open(out / "transient.jsonl", "a", encoding="utf-8") as f:
+                    f.write(json.dumps(row | {"tag": tag}) + "\n")
+                print(json.dumps(row), flush=True)
+    report(out)
+
+
+def _transient_rows(out: Path) -> list[dict[str, Any]]:
+    path = out / "transient.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def layer_profile(x: np.ndarray, eta: np.ndarray, vol: np.ndarray,
+                  layers: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Volume-weighted mean of ``eta`` per element layer (layer centres z, means)."""
+    dz = (H0 / 2) / layers
+    k = np.clip((x[:, 2] / dz).astype(int), 0, layers - 1)
+    mean = np.bincount(k, vol * eta, layers) / np.bincount(k, vol, layers)
+    return (np.arange(layers) + 0.5) * dz, mean
+
+
+def plot_profiles(out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """``eta_iiso`` per element layer against z, every mesh, per length; returns the profiles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lengths = sorted({r["length"] for r in rows if r["model"] == "iiso"},
+                     key=lambda v: -1 if v is None else v)  # fmt: skip
+    fig, axes = plt.subplots(1, len(lengths), figsize=(3.4 * len(lengths), 3.2), squeeze=False)
+    prof: dict[str, Any] = {}
+    for ax, ell in zip(axes[0], lengths, strict=True):
+        for r in sorted((r for r in rows if r["model"] == "iiso" and r["length"] == ell
+                         and r["guess"] == "isotropic"), key=lambda r: -r["h"]):  # fmt: skip
+            f = out / "fields" / f"{r['tag']}.npz"
+            if not f.exists():
                 continue
-            rows.append(summarize(r))
-            rows[-1]["ratio_to_tensorial"] = r["force"] / tens["force"]
-            print(json.dumps({q: rows[-1][q] for q in ("model", "maxh", "layers", "length",
-                                                         "guess", "force", "solves", "ne",
-                                                         "seconds")}), flush=True)  # fmt: skip
-            if k in (1, min(a.levels, len(MESHES)) - 1) and r["guess"] == "isotropic":
-                keep.setdefault(r["length"], []).append(r)
-        (out / "summary.json").write_text(json.dumps({"initial": rows}, indent=1))
-    study = {"initial": rows, "estimates": estimates(rows)}
-    if a.transient:
-        study["transient"] = []
-        for maxh, layers in MESHES[: a.transient_levels]:
-            for ell in (None, *a.lengths):
-                study["transient"].append(transient(maxh, layers, ell))
-                print(json.dumps(study["transient"][-1]), flush=True)
-            study["transient"].append(transient(maxh, layers, None, model="tensorial"))
-            (out / "summary.json").write_text(json.dumps(study, indent=1, default=float))
+            z = np.load(f)
+            zc, m = layer_profile(z["x"], z["eta"], z["vol"], r["layers"])
+            prof[r["tag"]] = {"z": zc.tolist(), "eta": m.tolist()}
+            dz = (H0 / 2) / r["layers"]
+            edges = np.arange(r["layers"] + 1) * dz
+            ax.plot(np.repeat(m, 2), np.column_stack([edges[:-1], edges[1:]]).ravel(), "-",
+                    label=f"maxh {r['maxh']:g}, {r['layers']} layers")  # fmt: skip
+        ax.set_title("local IISO" if ell is None else f"IISO, l = {ell:g} mm", fontsize=9)
+        ax.set_xlabel("layer mean eta_iiso / eta")
+        ax.set_ylabel("z (mm; plate at 3)")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out / "eta_profile.png", dpi=110)
+    plt.close(fig)
+    return prof
+
+
+def report(out: Path) -> None:
+    """``summary.json``, ``table.csv`` and the figures from the recorded runs."""
+    rows = list(_done(out).values())
+    study = {"initial": rows, "estimates": estimates(rows), "transient": _transient_rows(out)}
     (out / "summary.json").write_text(json.dumps(study, indent=1, default=float))
     write_table(rows, out / "table.csv")
-    plot_force(rows, out)
-    for ell, runs in keep.items():
-        plot_slices(runs, out, "slices_local.png" if ell is None else f"slices_l{ell:g}.png")
+    ok = [r for r in rows if math.isfinite(r["force"])]
+    plot_force(ok, out)
+    study["profiles"] = plot_profiles(out, ok)
+    (out / "summary.json").write_text(json.dumps(study, indent=1, default=float))
+    iiso = sorted({(r["maxh"], r["layers"]) for r in ok if r["model"] == "iiso"},
+                  key=lambda m: -m[0] ** 2 / m[1])  # fmt: skip
+    if len(iiso) < 2:
+        return
+    pick = [iiso[min(1, len(iiso) - 2)], iiso[-1]]  # the second coarsest and the finest
+    for ell in sorted({r["length"] for r in ok if r["model"] == "iiso"},
+                      key=lambda v: -1 if v is None else v):  # fmt: skip
+        runs = []
+        for maxh, layers in pick:
+            f = out / "fields" / f"{_tag('iiso', maxh, layers, ell, 'isotropic')}.npz"
+            if f.exists():
+                z = np.load(f)
+                runs.append({"x": z["x"], "eta": z["eta"], "lh": z["lh"], "maxh": maxh,
+                             "layers": layers, "length": ell})  # fmt: skip
+        if runs:
+            plot_slices(runs, out, "slices_local.png" if ell is None else f"slices_l{ell:g}.png")
 
 
 def estimates(rows: list[dict[str, Any]]) -> dict[str, Any]:
