@@ -375,7 +375,9 @@ def layer_profile(x: np.ndarray, eta: np.ndarray, vol: np.ndarray,
 
 
 def plot_profiles(out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """``eta_iiso`` per element layer against z, every mesh, per length; returns the profiles."""
+    """Per element layer against z, every mesh, per length: the mean ``eta_iiso`` (top row) and
+    the volume fraction where the local IISO tangent is not strongly elliptic (bottom row).
+    Returns the profiles and their largest layer-to-layer jump of ``ln eta``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -383,9 +385,9 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
 
     lengths = sorted({r["length"] for r in rows if r["model"] == "iiso"},
                      key=lambda v: -1 if v is None else v)  # fmt: skip
-    fig, axes = plt.subplots(1, len(lengths), figsize=(3.4 * len(lengths), 3.2), squeeze=False)
+    fig, axes = plt.subplots(2, len(lengths), figsize=(3.3 * len(lengths), 5.6), squeeze=False)
     prof: dict[str, Any] = {}
-    for ax, ell in zip(axes[0], lengths, strict=True):
+    for col, ell in enumerate(lengths):
         for r in sorted((r for r in rows if r["model"] == "iiso" and r["length"] == ell
                          and r["guess"] == "isotropic"), key=lambda r: -r["h"]):  # fmt: skip
             f = out / "fields" / f"{r['tag']}.npz"
@@ -393,17 +395,27 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
                 continue
             z = np.load(f)
             zc, m = layer_profile(z["x"], z["eta"], z["vol"], r["layers"])
-            prof[r["tag"]] = {"z": zc.tolist(), "eta": m.tolist()}
+            _, neg = layer_profile(z["x"], (z["lh"] < 0).astype(float), z["vol"], r["layers"])
+            jump = float(np.max(np.abs(np.diff(np.log(m))))) if len(m) > 1 else 0.0
+            prof[r["tag"]] = {"z": zc.tolist(), "eta": m.tolist(), "lh_negative": neg.tolist(),
+                              "max_layer_jump": jump}  # fmt: skip
             dz = (H0 / 2) / r["layers"]
             edges = np.arange(r["layers"] + 1) * dz
-            ax.plot(np.repeat(m, 2), np.column_stack([edges[:-1], edges[1:]]).ravel(), "-",
-                    label=f"maxh {r['maxh']:g}, {r['layers']} layers")  # fmt: skip
-        ax.set_title("local IISO" if ell is None else f"IISO, l = {ell:g} mm", fontsize=9)
-        ax.set_xlabel("layer mean eta_iiso / eta")
-        ax.set_ylabel("z (mm; plate at 3)")
-        ax.legend(fontsize=6)
+            zz = np.column_stack([edges[:-1], edges[1:]]).ravel()
+            lab = f"maxh {r['maxh']:g}, {r['layers']} layers"
+            axes[0, col].plot(np.repeat(m, 2), zz, "-", label=lab)
+            axes[1, col].plot(np.repeat(neg, 2), zz, "-", label=lab)
+        axes[0, col].set_title("local IISO" if ell is None else f"IISO, l = {ell:g} mm",
+                               fontsize=9)  # fmt: skip
+        axes[0, col].set_xlabel("layer mean eta_iiso / eta", fontsize=8)
+        axes[1, col].set_xlabel("volume fraction with LH < 0", fontsize=8)
+        for ax in axes[:, col]:
+            ax.set_ylabel("z (mm; plate at 3)", fontsize=8)
+            ax.set_ylim(0, H0 / 2)
+            ax.tick_params(labelsize=7)
+            ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(out / "eta_profile.png", dpi=110)
+    fig.savefig(out / "eta_profile.png", dpi=100)
     plt.close(fig)
     return prof
 
@@ -418,6 +430,9 @@ def report(out: Path) -> None:
     plot_force(ok, out)
     study["profiles"] = plot_profiles(out, ok)
     (out / "summary.json").write_text(json.dumps(study, indent=1, default=float))
+    text = markdown(ok, study)
+    (out / "table.md").write_text(text)
+    print(text)
     iiso = sorted({(r["maxh"], r["layers"]) for r in ok if r["model"] == "iiso"},
                   key=lambda m: -m[0] ** 2 / m[1])  # fmt: skip
     if len(iiso) < 2:
@@ -447,6 +462,47 @@ def estimates(rows: list[dict[str, Any]]) -> dict[str, Any]:
             out[f"{key[0]}" + ("" if key[1] is None else f"_l{key[1]:g}")] = e.to_dict() | {
                 "reason": e.reason}
     return out
+
+
+def markdown(rows: list[dict[str, Any]], study: dict[str, Any]) -> str:
+    """The tables of the note: initial force per law and mesh, the layer measures, the
+    estimates, and the transient forces."""
+    prof = study["profiles"]
+    tens = {(r["maxh"], r["layers"]): r["force"] for r in rows if r["model"] == "tensorial"}
+    lines = ["| law | maxh | layers | elements | h (mm) | force (N) | / tensorial | solves | "
+             "max layer jump of ln eta | LH<0 volume | HF fraction |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for r in sorted(rows, key=lambda r: (r["model"], r["length"] or 0, r["guess"], -r["h"])):
+        law = r["model"] + ("" if r["length"] is None else f", l = {r['length']:g} mm")
+        law += "" if r["guess"] == "isotropic" else f" (start: {r['guess']})"
+        p = prof.get(r.get("tag"), {})
+        t = tens.get((r["maxh"], r["layers"]))
+        lines.append(
+            f"| {law} | {r['maxh']:g} | {r['layers']} | {r['ne']} | {r['h']:.2f} | "
+            f"{r['force']:.0f} | {r['force'] / t if t else math.nan:.3f} | {r['solves']} | "
+            f"{p.get('max_layer_jump', math.nan):.2f} | "
+            f"{r.get('lh_negative_fraction', math.nan):.2f} | "
+            f"{r.get('eta', {}).get('hf', math.nan):.2f} |")  # fmt: skip
+    lines += ["", "| law | forces (coarse to fine) | order | estimate | error bar | converged |",
+              "|---|---|---:|---:|---:|---|"]  # fmt: skip
+    for k, e in sorted(study["estimates"].items()):
+        vals = ", ".join(f"{v:.0f}" for v in e["values"])
+        order = "-" if e["order"] is None else f"{e['order']:.2f}"
+        lines.append(f"| {k} | {vals} | {order} | {e['estimate']:.0f} | {e['error']:.0f} | "
+                     f"{e['converged']} {e['reason']} |")  # fmt: skip
+    if study["transient"]:
+        lines += ["", "| law | maxh | layers | F(0) | F(7 %) | F(14 %) | a/b at 14 % |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+        for t in study["transient"]:
+            law = t["model"] + ("" if t["length"] is None else f", l = {t['length']:g} mm")
+            if "error" in t:
+                lines.append(f"| {law} | {t['maxh']:g} | {t['layers']} | failed: "
+                             f"{t['error'][:60]} | | | |")  # fmt: skip
+                continue
+            lines.append(f"| {law} | {t['maxh']:g} | {t['layers']} | {t['force_0']:.0f} | "
+                         f"{t['force_7']:.0f} | {t['force_14']:.0f} | "
+                         f"{t['axis_ratio_14']:.4f} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def write_table(rows: list[dict[str, Any]], path: Path) -> None:
