@@ -423,14 +423,18 @@ def plot_profiles(out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
 def report(out: Path) -> None:
     """``summary.json``, ``table.csv`` and the figures from the recorded runs."""
     rows = list(_done(out).values())
-    study = {"initial": rows, "estimates": estimates(rows), "transient": _transient_rows(out)}
+    failed = [r for r in rows if not math.isfinite(r["force"])]
+    study = {"initial": rows, "estimates": estimates(rows), "failed": failed,
+             "transient": _transient_rows(out)}
     (out / "summary.json").write_text(json.dumps(study, indent=1, default=float))
     write_table(rows, out / "table.csv")
     ok = [r for r in rows if math.isfinite(r["force"])]
     plot_force(ok, out)
     study["profiles"] = plot_profiles(out, ok)
     (out / "summary.json").write_text(json.dumps(study, indent=1, default=float))
-    text = markdown(ok, study)
+    text = markdown(ok, study) + "".join(
+        f"\nnot converged: {r['model']} maxh {r['maxh']:g}, {r['layers']} layers, l = "
+        f"{r['length']}: {r['error'][:150]}\n" for r in failed)  # fmt: skip
     (out / "table.md").write_text(text)
     print(text)
     iiso = sorted({(r["maxh"], r["layers"]) for r in ok if r["model"] == "iiso"},
@@ -456,7 +460,8 @@ def estimates(rows: list[dict[str, Any]]) -> dict[str, Any]:
     initial force per law (the isotropic start for IISO)."""
     out = {}
     for key in {(r["model"], r["length"]) for r in rows}:
-        sel = [r for r in rows if (r["model"], r["length"]) == key and r["guess"] == "isotropic"]
+        sel = [r for r in rows if (r["model"], r["length"]) == key and r["guess"] == "isotropic"
+               and math.isfinite(r["force"])]  # an unconverged run has no force
         if len(sel) >= 3:
             e = estimate_convergence([r["h"] for r in sel], [r["force"] for r in sel])
             out[f"{key[0]}" + ("" if key[1] is None else f"_l{key[1]:g}")] = e.to_dict() | {
