@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fiberflow.case import CaseError, parse_case
-from fiberflow.fem.smoothing import CUTOFF, NonlocalAverage
+from fiberflow.fem.smoothing import CUTOFF, NonlocalAverage, flow_rate_filter
 
 R = np.diag([1.0, 1.0, -1.0])
 
@@ -130,6 +130,51 @@ def test_bad_geometry_and_rates() -> None:
     avg.set_geometry(np.zeros((2, 3)), np.ones(2))
     with pytest.raises(ValueError, match=r"D must be \(2, 3, 3\)"):
         avg(np.zeros((3, 3, 3)))
+
+
+class _Vec:
+    def __init__(self, a: np.ndarray) -> None:
+        self.a = a
+
+    def FV(self) -> _Vec:  # noqa: N802 - NGSolve's name
+        return self
+
+    def NumPy(self) -> np.ndarray:  # noqa: N802
+        return self.a
+
+
+class _Flow:
+    """What the filter reads of a LagrangianFlow: displacement, centroids, volumes."""
+
+    comm = None
+
+    def __init__(self, x: np.ndarray) -> None:
+        self.x, self.disp = x, type("G", (), {"vec": _Vec(np.zeros(5))})()
+
+    def element_centroids(self) -> np.ndarray:
+        return self.x
+
+    def element_volumes(self) -> np.ndarray:
+        return np.ones(len(self.x))
+
+
+def test_flow_filter_rebuilds_the_weights_when_the_mesh_moves() -> None:
+    x = np.array([[0.0, 0, 1.0], [1.0, 0, 1.0]])
+    flow = _Flow(x)
+    f = flow_rate_filter(flow, 1.0)
+    D = np.zeros((2, 3, 3))
+    D[0, 0, 0] = 1.0
+    w = math.exp(-1.0)
+    assert f(D)[1, 0, 0] == pytest.approx(w / (1.0 + w), rel=1e-14)
+    f(D)
+    assert f.rebuilds == 1  # same displacement: same weights
+    flow.x = np.array([[0.0, 0, 1.0], [3.0, 0, 1.0]])  # moved beyond the support 2 l
+    flow.disp.vec.a[0] = 1.0
+    assert f(D)[1, 0, 0] == 0.0
+    assert f.rebuilds == 2
+    flow.comm = object()
+    with pytest.raises(ValueError, match="serial"):
+        flow_rate_filter(flow, 1.0)
 
 
 # ---------------------------------------------------------------------------- the law hook

@@ -27,7 +27,6 @@ same average.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -35,7 +34,7 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.spatial import cKDTree
 
-__all__ = ["CUTOFF", "NonlocalAverage", "flow_rate_filter"]
+__all__ = ["CUTOFF", "FlowRateFilter", "NonlocalAverage", "flow_rate_filter"]
 
 Array = NDArray[np.float64]
 #: The kernel's support radius in units of ``l``.
@@ -113,23 +112,29 @@ class NonlocalAverage:
         return n / self._W.shape[0]
 
 
-def flow_rate_filter(flow: Any, length: float, *, mirror: bool = False
-                     ) -> Callable[[Array], Array]:  # fmt: skip
-    """``D -> Dbar`` on the current configuration of a :class:`~fiberflow.fem.flow.LagrangianFlow`:
-    the average's weights are rebuilt when the flow's displacement has changed (once per step),
-    from its element centroids and volumes. Serial runs only (the average crosses the pieces of
-    a distributed mesh)."""
-    if getattr(flow, "comm", None) is not None:
-        raise ValueError("the nonlocal rate average (iiso_length) needs a serial run, not MPI")
-    avg = NonlocalAverage(length, mirror=mirror)
-    state: dict[str, Array] = {}
+class FlowRateFilter:
+    """``D -> Dbar`` on the current configuration of a :class:`~fiberflow.fem.flow.LagrangianFlow`
+    (the :attr:`~fiberflow.fem.material.ElementLaw.rate_filter` of ``iiso_length``): the
+    average's weights (``average``, a :class:`NonlocalAverage`) are rebuilt from the flow's element
+    centroids and volumes when its displacement has changed, once per step. Serial runs only (the
+    average crosses the pieces of a distributed mesh)."""
 
-    def apply(D: Array) -> Array:
-        disp = flow.disp.vec.FV().NumPy()
-        if "disp" not in state or not np.array_equal(state["disp"], disp):
-            avg.set_geometry(flow.element_centroids(), flow.element_volumes())
-            state["disp"] = disp.copy()
-        return avg(D)
+    def __init__(self, flow: Any, length: float, *, mirror: bool = False) -> None:
+        if getattr(flow, "comm", None) is not None:
+            raise ValueError("the nonlocal rate average (iiso_length) needs a serial run, not MPI")
+        self.flow, self.average = flow, NonlocalAverage(length, mirror=mirror)
+        self._disp: Array | None = None
+        self.rebuilds = 0  # weight rebuilds so far
 
-    apply.average = avg  # type: ignore[attr-defined]
-    return apply
+    def __call__(self, D: Array) -> Array:
+        disp = self.flow.disp.vec.FV().NumPy()
+        if self._disp is None or not np.array_equal(self._disp, disp):
+            self.average.set_geometry(self.flow.element_centroids(), self.flow.element_volumes())
+            self._disp = np.array(disp, dtype=float, copy=True)
+            self.rebuilds += 1
+        return self.average(D)
+
+
+def flow_rate_filter(flow: Any, length: float, *, mirror: bool = False) -> FlowRateFilter:
+    """The :class:`FlowRateFilter` of ``flow`` over the length ``length`` (mm)."""
+    return FlowRateFilter(flow, length, mirror=mirror)
