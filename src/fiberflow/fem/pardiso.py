@@ -118,7 +118,38 @@ def _pardiso(lib: ctypes.CDLL, pt: NDArray, mtype: int, phase: int, a: NDArray, 
         raise PardisoError(f"PARDISO phase {phase} failed with error {err.value}: {what}")
 
 
-class PardisoCholesky:
+class _Handle:
+    """A PARDISO handle on one CSR matrix (``_a``, ``_ia``, ``_ja``, type ``_mtype``): the call,
+    the right-hand-side check and the release that both solvers share."""
+
+    _dtype: type = np.float64
+
+    def _call(self, phase: int, b: NDArray, x: NDArray) -> None:
+        _pardiso(self._lib, self._pt, self._mtype, phase, self._a, self._ia, self._ja,
+                 self._iparm, b, x)  # fmt: skip
+
+    def _rhs(self, b: NDArray) -> NDArray:
+        """``b`` shaped ``(n,)`` or ``(n, k)`` as PARDISO reads it (Fortran order, ``_dtype``)."""
+        b = np.asarray(b)
+        if b.shape[0] != self.n:
+            raise ValueError(f"right-hand side has {b.shape[0]} rows, the matrix {self.n}")
+        return np.asfortranarray(b, dtype=self._dtype)
+
+    def release(self) -> None:
+        """Free PARDISO's memory for this factor (also done when the object is collected)."""
+        if self._alive:
+            self._alive = False
+            z = np.zeros(1, self._dtype)
+            self._call(-1, z, z)
+
+    def __del__(self) -> None:
+        try:
+            self.release()
+        except Exception:  # noqa: BLE001  (interpreter shutdown: nothing left to free)
+            pass
+
+
+class PardisoCholesky(_Handle):
     """Cholesky factor of a sparse symmetric positive definite matrix; :meth:`solve` applies it.
 
     Parameters
@@ -141,6 +172,7 @@ class PardisoCholesky:
             raise ValueError(f"PardisoCholesky needs a square matrix, got shape {M.shape}")
         self._lib, self.n, self.single = lib, int(M.shape[0]), bool(single)
         self._dtype = np.float32 if single else np.float64
+        self._mtype = _MTYPE_SPD
         upper = M.format == "csr" and _triangle(M) == "upper"
         U = M if upper else sp.triu(M, format="csr")
         U.sum_duplicates()
@@ -171,37 +203,17 @@ class PardisoCholesky:
         self.nnz_factor = int(ip[17])
         self.factor_bytes = 1024 * (int(ip[15]) + int(ip[16]))
 
-    def _call(self, phase: int, b: NDArray, x: NDArray) -> None:
-        _pardiso(self._lib, self._pt, _MTYPE_SPD, phase, self._a, self._ia, self._ja,
-                 self._iparm, b, x)  # fmt: skip
-
     def solve(self, b: NDArray) -> NDArray[np.float64]:
         """``M^-1 b`` for ``b`` shaped ``(n,)`` or ``(n, k)``; returns float64."""
         if not self._alive:
             raise PardisoError("the factorization was released")
-        b = np.asarray(b)
-        if b.shape[0] != self.n:
-            raise ValueError(f"right-hand side has {b.shape[0]} rows, the matrix {self.n}")
-        rhs = np.asfortranarray(b, dtype=self._dtype)
+        rhs = self._rhs(b)
         x = np.zeros_like(rhs)
         self._call(33, rhs, x)
         return np.ascontiguousarray(x, dtype=np.float64)
 
-    def release(self) -> None:
-        """Free PARDISO's memory for this factor (also done when the object is collected)."""
-        if self._alive:
-            self._alive = False
-            z = np.zeros(1, self._dtype)
-            self._call(-1, z, z)
 
-    def __del__(self) -> None:
-        try:
-            self.release()
-        except Exception:  # noqa: BLE001  (interpreter shutdown: nothing left to free)
-            pass
-
-
-class PardisoLU:
+class PardisoLU(_Handle):
     """Direct solver for a sequence of sparse matrices on one pattern: symmetric indefinite
     (``symmetric=True``: PARDISO matrix type -2, ``L D L^T`` with Bunch-Kaufman pivoting) or
     real nonsymmetric (type 11, ``L U``).
@@ -263,10 +275,6 @@ class PardisoLU:
         self._alive = True
         self.analysis_seconds = time.perf_counter() - t0
 
-    def _call(self, phase: int, b: NDArray, x: NDArray) -> None:
-        _pardiso(self._lib, self._pt, self._mtype, phase, self._a, self._ia, self._ja,
-                 self._iparm, b, x)  # fmt: skip
-
     def factor(self, data: NDArray | None = None) -> None:
         """Numeric factorization of ``data`` (the pattern's values; ``None``: those given
         last)."""
@@ -287,10 +295,7 @@ class PardisoLU:
         """``M^-1 b`` for ``b`` shaped ``(n,)`` or ``(n, k)`` with the last factor."""
         if not self._alive or self.factorizations == 0:
             raise PardisoError("no factorization to solve with (released or not factored)")
-        b = np.asarray(b)
-        if b.shape[0] != self.n:
-            raise ValueError(f"right-hand side has {b.shape[0]} rows, the matrix {self.n}")
-        rhs = np.asfortranarray(b, dtype=np.float64)
+        rhs = self._rhs(b)
         x = np.zeros_like(rhs)
         self._call(33, rhs, x)
         if self.perturbed and self.backward_error(rhs, x) > BACKWARD_TOL:
@@ -318,20 +323,6 @@ class PardisoLU:
         scale = float(abs(Mabs).sum(axis=1).max()) * float(np.abs(x).max()) + float(
             np.abs(b).max())  # fmt: skip
         return float(np.abs(b - Mx).max()) / scale if scale > 0 else 0.0
-
-    def release(self) -> None:
-        """Free PARDISO's memory (also done when the object is collected)."""
-        if self._alive:
-            self._alive = False
-            z = np.zeros(1)
-            self._call(-1, z, z)
-
-    def __del__(self) -> None:
-        try:
-            self.release()
-        except Exception:  # noqa: BLE001  (interpreter shutdown: nothing left to free)
-            pass
-
 
 class FreeDofSolver:
     """``mat.Inverse(free)`` of NGSolve matrices on one sparsity pattern, with PARDISO: the
