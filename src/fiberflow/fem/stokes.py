@@ -196,9 +196,9 @@ class StokesSolver:
         self.threads = threads
         self.preconditioner = _preconditioner_kind(preconditioner)
         # ``factor=`` applies to serial runs; under MPI the blocks are gathered (masterinverse)
-        kind = _factor_kind(factor)
+        kind = _mkl_choice("factor", factor, "sparsecholesky")
         self.factor = self._block_inverse() if self.parallel else kind
-        self.direct = "masterinverse" if self.parallel else _direct_kind(direct)
+        self.direct = "masterinverse" if self.parallel else _mkl_choice("direct", direct, "umfpack")
         self._lu: pardiso.FreeDofSolver | None = None  # the PARDISO direct solver, kept
         self._pre = self._Ainv = None  # cached preconditioner and its velocity factor
         self._lifts: dict = {}
@@ -814,16 +814,16 @@ class StokesSolver:
         return bool(self.mesh.comm.Min(float(ok)) > 0.5) if self.parallel else ok
 
 
-
-def _direct_kind(direct: str) -> str:
-    """Resolve ``direct=`` (``"auto"``: PARDISO when MKL is installed)."""
-    if direct not in ("auto", "pardiso", "umfpack"):
-        raise ValueError(f"direct must be 'auto', 'pardiso' or 'umfpack', got {direct!r}")
-    if direct == "auto":
-        return "pardiso" if pardiso.available() else "umfpack"
-    if direct == "pardiso" and not pardiso.available():
-        raise ValueError("direct='pardiso' needs MKL: pip install mkl (or fiberflow[fast])")
-    return direct
+def _mkl_choice(name: str, value: str, fallback: str) -> str:
+    """Resolve a factorization option ``name=value`` among ``"auto"``, ``"pardiso"`` and
+    ``fallback`` (NGSolve's own): ``"auto"`` is PARDISO when MKL is installed."""
+    if value not in ("auto", "pardiso", fallback):
+        raise ValueError(f"{name} must be 'auto', 'pardiso' or '{fallback}', got {value!r}")
+    if value == "auto":
+        return "pardiso" if pardiso.available() else fallback
+    if value == "pardiso" and not pardiso.available():
+        raise ValueError(f"{name}='pardiso' needs MKL: pip install mkl (or fiberflow[fast])")
+    return value
 
 
 def _preconditioner_kind(kind: str) -> str:
@@ -832,14 +832,3 @@ def _preconditioner_kind(kind: str) -> str:
         raise ValueError(f"preconditioner must be one of {', '.join(map(repr, PRECONDITIONERS))}, "
                          f"got {kind!r}")  # fmt: skip
     return kind
-
-
-def _factor_kind(factor: str) -> str:
-    """Resolve ``factor=`` (``"auto"``: PARDISO when MKL is installed)."""
-    if factor not in ("auto", "pardiso", "sparsecholesky"):
-        raise ValueError(f"factor must be 'auto', 'pardiso' or 'sparsecholesky', got {factor!r}")
-    if factor == "auto":
-        return "pardiso" if pardiso.available() else "sparsecholesky"
-    if factor == "pardiso" and not pardiso.available():
-        raise ValueError("factor='pardiso' needs MKL: pip install mkl (or fiberflow[fast])")
-    return factor
