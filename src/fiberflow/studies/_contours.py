@@ -119,26 +119,23 @@ def _claims(runs: _fem.LevelRuns, bc: str, fig: str, quick: bool) -> list[Claim]
     ref = f"Sec. 4.2, Fig. {fig[3:]}"
     floor = _fem.NL_TOL[bc]
     levels, hs = runs.results, runs.h
+    shape = {  # model: (claim, statement, its numbers per run, the tested number and bound)
+        "iiso": ("circular", f"IISO keeps the sample circular in {label} squeeze (FE)",
+                 _iiso_numbers, Check("max |aspect - 1| (IISO)", "<=", CIRCULAR_TOL[bc])),
+        "tensorial": ("elliptic", "The tensorial model deforms the sample elliptically in "
+                      f"{label} squeeze (FE)", _tensorial_numbers,
+                      Check("final aspect - 1 (tensorial)", ">=", ELLIPTIC_MIN[bc])),
+    }  # fmt: skip
     claims = []
-    if "iiso" in levels:
-        lv = levels["iiso"]
+    for model, (what, statement, numbers, check) in shape.items():
+        if model not in levels:
+            continue
+        lv = levels[model]
         final = float(_fem.series(lv[0], "compression")[-1])
         claims.append(fe_claim(
-            f"fe-{bc}-iiso-circular", ref,
-            f"IISO keeps the sample circular in {label} squeeze (FE)",
-            [_iiso_numbers(r) for r in lv], hs["iiso"], f"<= {CIRCULAR_TOL[bc]:g}",
-            [Check("max |aspect - 1| (IISO)", "<=", CIRCULAR_TOL[bc])], floor=floor,
-            fixed={"final compression": final}, failed=runs.failure("iiso"),
-        ))  # fmt: skip
-    if "tensorial" in levels:
-        lv = levels["tensorial"]
-        final = float(_fem.series(lv[0], "compression")[-1])
-        claims.append(fe_claim(
-            f"fe-{bc}-tensorial-elliptic", ref,
-            f"The tensorial model deforms the sample elliptically in {label} squeeze (FE)",
-            [_tensorial_numbers(r) for r in lv], hs["tensorial"], f">= {ELLIPTIC_MIN[bc]:g}",
-            [Check("final aspect - 1 (tensorial)", ">=", ELLIPTIC_MIN[bc])], floor=floor,
-            fixed={"final compression": final}, failed=runs.failure("tensorial"),
+            f"fe-{bc}-{model}-{what}", ref, statement, [numbers(r) for r in lv], hs[model],
+            f"{check.op} {check.threshold:g}", [check], floor=floor,
+            fixed={"final compression": final}, failed=runs.failure(model),
         ))  # fmt: skip
     tol = VERIFY_TOL[level(quick)]
     per_level, h = common_levels(runs, list(levels))
