@@ -70,6 +70,9 @@ __all__ = [
 
 Array = NDArray[np.float64]
 EQUIBIAXIAL = np.diag([0.5, 0.5, -1.0])
+#: The nonlinear tolerance (relative change of the element rates) when the case gives none,
+#: per plate condition.
+DEFAULT_NL_TOL: dict[str, float] = {"slip": 1e-6, "friction": 1e-6, "noslip": 1e-4}
 
 
 @dataclass
@@ -510,7 +513,7 @@ def _flow(kw: dict, cm: CylinderMesh, vm: Any, comm: Any, fe_factory: Callable |
     """The Lagrangian flow of the squeeze keywords ``kw`` on ``cm``."""
     key = closure_name(kw["closure"])
     eta_ref = reference_viscosity(vm, EQUIBIAXIAL * kw["plate_speed"] / kw["h0"])
-    tol = kw["nl_tol"] if kw["nl_tol"] is not None else (1e-4 if kw["bc"] == "noslip" else 1e-6)
+    tol = kw["nl_tol"] if kw["nl_tol"] is not None else DEFAULT_NL_TOL[kw["bc"]]
     length = kw["iiso_length"]
     method = kw["nonlinear"]
     if length is not None and method == "newton":

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from fiberflow.case import Case
+from fiberflow.fem.squeeze import DEFAULT_NL_TOL
 from fiberflow.orientation import paper_A0
 from fiberflow.studies.base import SETTINGS, StudyUnavailable, level, write_json
 
@@ -68,7 +69,7 @@ SIZES: dict[tuple[str, str], tuple[float, float, int, int | None]] = {
 
 #: Nonlinear tolerance of the runs (relative change of the element rates; the squeeze's default).
 #: Differences between mesh levels below it count as round-off in the error bars.
-NL_TOL: dict[str, float] = {"slip": 1e-6, "noslip": 1e-4}
+NL_TOL: dict[str, float] = DEFAULT_NL_TOL
 #: Mesh levels per paper run in the default mode (the paper's mesh and two coarser ones) and
 #: their ratio in ``maxh`` and in the layer count.
 ERROR_LEVELS, LEVEL_RATIO = 3, 2**0.5
