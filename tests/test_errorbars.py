@@ -181,7 +181,7 @@ def test_run_levels_separates_coarse_failures_from_errors(tmp_path, monkeypatch)
     assert len(runs.h["noslip"]) == 1 and len(runs.results["t"]) == len(runs.h["t"]) == 3
     assert "noslip_iiso_L1: RuntimeError: no convergence" in runs.failure("noslip", "t")
     assert "slip" not in runs.results and "paper run broke" in runs.errors[0]
-    fake = _fem.FemRunError(f"noslip_iiso_L1{_fem.EARLIER}NonlinearSolveError: step 12 (more)")
+    fake = _fem.FemRunError("noslip_iiso_L1", "NonlinearSolveError: step 12 (more)")
 
     def again(root, case):
         if case.name == "noslip_iiso_L1":

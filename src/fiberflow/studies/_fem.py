@@ -117,10 +117,12 @@ def _stored(folder: Path, case: FemCase) -> dict[str, Any] | None:
 
 
 class FemRunError(RuntimeError):
-    """An FE case that already failed in this run (not re-run by the next study)."""
+    """An FE case ``name`` that already failed in this run (not re-run by the next study);
+    ``reason`` is the first failure's message."""
 
-
-EARLIER = " failed earlier in this run: "
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(f"{name} failed earlier in this run: {reason}")
+        self.reason = reason
 
 
 def _memo(kind: str) -> dict[Any, Any]:
@@ -144,7 +146,7 @@ def run_case(root: Path, case: FemCase) -> dict[str, Any]:
     simulate = simulate_function()
     kwargs = fe_case(case, folder).simulate_kwargs()
     if key in _memo("failed"):
-        raise FemRunError(f"{case.name}{EARLIER}{_memo('failed')[key]}")
+        raise FemRunError(case.name, _memo("failed")[key])
     try:
         simulate(**kwargs)
     except Exception as exc:
@@ -264,7 +266,7 @@ def run_levels(root: Path, cases: dict[Any, FemCase], levels: int) -> LevelRuns:
                 if c.mesh_level == 0:
                     out.errors.append(msg + "\n" + traceback.format_exc())
                     break
-                why = (str(exc).split(EARLIER, 1)[1] if isinstance(exc, FemRunError)
+                why = (exc.reason if isinstance(exc, FemRunError)
                        else f"{type(exc).__name__}: {exc}")  # fmt: skip
                 short = f"{c.name}: {why.split(' (')[0]}"
                 out.failed[key] = short if len(short) <= 120 else short[:117] + "..."
