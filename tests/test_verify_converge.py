@@ -82,3 +82,14 @@ def test_cli_converge_exit_code(tmp_path):
                  "--quantities", "force_initial", "force_final", "--no-progress"])  # fmt: skip
     assert code == 0
     assert main(["converge", str(case), "--levels", "2", "--out", str(tmp_path / "o")]) == 2
+
+
+def test_too_few_time_levels_stop_before_any_run(tmp_path, capsys):
+    """Two step sizes give no observed order: refused up front (exit 2), not after the mesh
+    levels have run."""
+    case = tmp_path / "c.toml"
+    case.write_text(CASE)
+    out = tmp_path / "o"
+    assert main(["converge", str(case), "--time-levels", "2", "--out", str(out)]) == 2
+    assert "time_levels must be at least 3" in capsys.readouterr().err
+    assert not (out / "mesh_0").exists()

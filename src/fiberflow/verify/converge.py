@@ -134,6 +134,9 @@ def converge(case: Any, out: str | Path, *, levels: int = 4, ratio: float = 2**0
     bad = [q for q in quantities if q not in QUANTITIES]
     if bad:
         raise ValueError(f"unknown quantities {bad}; expected some of {list(QUANTITIES)}")
+    if time_levels < 3:  # checked before any run, as levels is (mesh_levels)
+        raise ValueError(f"time_levels must be at least 3 (an observed order needs three), "
+                         f"got {time_levels}")  # fmt: skip
     out = Path(out)
     mesh = mesh_levels(case, levels, ratio)
     runs = [_run(case, out / f"mesh_{k}", progress, maxh=m["maxh"], layers=m["layers"])
