@@ -847,9 +847,11 @@ class Numerics:
         "auto", "factorization of the direct solver (auto: PARDISO with mkl, else UMFPACK)",
         choice("auto", "pardiso", "umfpack"), ("squeeze",), toml="solver.direct")  # fmt: skip
     preconditioner: str = param(
-        "factor", "preconditioner of the iterative solver under MPI (factor: the blocks factored "
-        "on rank 0; schwarz: two-level additive Schwarz, no gather)",
-        choice("factor", "schwarz"), ("squeeze",), toml="solver.preconditioner")  # fmt: skip
+        "factor", "velocity preconditioner of the iterative solver (factor: the block factored "
+        "whole, on rank 0 under MPI; schwarz: MPI, two-level additive Schwarz, no gather; "
+        "twolevel: serial, only the P1 part factored, for meshes whose factor does not fit)",
+        choice("factor", "schwarz", "twolevel"), ("squeeze",),
+        toml="solver.preconditioner")  # fmt: skip
     linear_tol: float = param(1e-10, "relative tolerance of the iterative linear solver",
                               number(0, lo_open=True), CYLINDER,
                               toml="solver.linear_tol")  # fmt: skip

@@ -37,6 +37,10 @@ Solvers:
 * under MPI, ``preconditioner="schwarz"``: the same MinRes with the velocity block preconditioned
   by two-level additive Schwarz, one subdomain per rank (:mod:`fiberflow.fem.parallel`), instead
   of factored whole on rank 0.
+* in serial runs, ``preconditioner="twolevel"``: the velocity block preconditioned by a two-level
+  cycle in the polynomial degree that factors only its P1 (vertex) part
+  (:mod:`fiberflow.fem.twolevel`): more MinRes iterations, a fraction of the memory, for meshes
+  whose velocity factor does not fit.
 """
 
 from __future__ import annotations
@@ -73,10 +77,10 @@ AUTO_DIRECT_MAX_DOFS = 120_000
 #: the assembled compound matrix (tested), also on curved (deformed) elements.
 BLOCK_BONUS_ORDER = 1
 #: The iterative solver's preconditioners (``preconditioner=``, see :class:`StokesSolver`).
-PRECONDITIONERS = ("factor", "schwarz")
-#: With the Schwarz preconditioner the factors are rebuilt when a solve takes more than this
-#: many times the iterations of the first solve after the last build (the Schwarz iteration
-#: count lies far above ``rebuild_iterations``; what signals a stale preconditioner is growth).
+PRECONDITIONERS = ("factor", "schwarz", "twolevel")
+#: With the Schwarz or two-level preconditioner the factors are rebuilt when a solve takes more
+#: than this many times the iterations of the first solve after the last build (their iteration
+#: counts lie far above ``rebuild_iterations``; what signals a stale preconditioner is growth).
 SCHWARZ_REBUILD_GROWTH = 1.5
 #: Below this many DOFs the solver runs single-threaded (no TaskManager).
 THREADS_MIN_DOFS = 20_000
@@ -144,12 +148,13 @@ class StokesSolver:
         ``mkl`` wheel), ``"sparsecholesky"`` (NGSolve) or ``"auto"`` (PARDISO when available).
     direct: the direct solver's factorization: ``"pardiso"`` (MKL), ``"umfpack"`` (NGSolve) or
         ``"auto"`` (PARDISO when available); serial runs (under MPI ``"masterinverse"``).
-    preconditioner: the iterative solver's preconditioner under MPI: ``"factor"`` (the blocks
-        factored whole, gathered to rank 0: ``masterinverse``) or ``"schwarz"`` (no gather: the
-        velocity block by two-level additive Schwarz with one subdomain per rank,
+    preconditioner: the iterative solver's velocity preconditioner: ``"factor"`` (the block
+        factored whole; under MPI gathered to rank 0: ``masterinverse``), ``"schwarz"`` (MPI, no
+        gather: two-level additive Schwarz with one subdomain per rank,
         :class:`~fiberflow.fem.parallel.SchwarzPreconditioner`; the small pressure mass matrix
-        is still factored on rank 0). Serial runs have one subdomain and factor the block whole
-        either way.
+        is still factored on rank 0; a serial run has one subdomain and factors the block whole)
+        or ``"twolevel"`` (serial: only the P1 part factored, with ``factor``,
+        :class:`~fiberflow.fem.twolevel.TwoLevelPreconditioner`).
     """
 
     def __init__(
@@ -195,6 +200,9 @@ class StokesSolver:
         self.tol, self.maxiter, self.rebuild_iterations = tol, maxiter, rebuild_iterations
         self.threads = threads
         self.preconditioner = _preconditioner_kind(preconditioner)
+        if self.parallel and self.preconditioner == "twolevel":
+            raise ValueError("preconditioner='twolevel' runs serially (its block smoother is not "
+                             "distributed); under MPI use 'schwarz' or 'factor'")
         # ``factor=`` applies to serial runs; under MPI the blocks are gathered (masterinverse)
         kind = _mkl_choice("factor", factor, "sparsecholesky")
         self.factor = self._block_inverse() if self.parallel else kind
@@ -669,12 +677,15 @@ class StokesSolver:
             self.a_v.Assemble()
         if self.parallel and self.preconditioner == "schwarz":
             Ainv, Minv = self._distributed_blocks()
+        elif self.preconditioner == "twolevel":
+            Ainv, Minv = self._twolevel_blocks()
         else:
             Ainv, Minv = self._factored_blocks()
         self.factor_seconds = time.perf_counter() - t0
         E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
         self._Ainv = Ainv
-        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
+        op = Ainv.operator() if hasattr(Ainv, "operator") else Ainv
+        return E0 @ op @ E0.T + E1 @ Minv @ E1.T
 
     def _factored_blocks(self):
         """The velocity block factored whole (PARDISO or sparse Cholesky; under MPI
@@ -688,6 +699,18 @@ class StokesSolver:
             self.m_p.Assemble()
             Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
         return Ainv, Minv
+
+    def _twolevel_blocks(self):
+        """The velocity block by the two-level cycle (its P1 part factored with ``factor``) and
+        the weighted pressure mass matrix factored."""
+        from .twolevel import TwoLevelPreconditioner
+
+        with self._tasks():
+            self.twolevel = TwoLevelPreconditioner(self.a_v.mat, self.mesh, self.dim,
+                                                   ~self.dirichlet_mask(), factor=self.factor)
+            self.m_p.Assemble()
+            Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
+        return self.twolevel, Minv
 
     def _distributed_blocks(self):
         """Under MPI, the velocity block without gathering it: two-level additive Schwarz (one
@@ -763,10 +786,12 @@ class StokesSolver:
 
     def _rebuild_threshold(self) -> float:
         """Iterations above which the preconditioner is rebuilt before the next solve: the fixed
-        ``rebuild_iterations`` for the factored blocks; for the Schwarz blocks the first solve's
-        count after a build times :data:`SCHWARZ_REBUILD_GROWTH` (at least
+        ``rebuild_iterations`` for the factored blocks; for the Schwarz (MPI) and two-level blocks
+        the first solve's count after a build times :data:`SCHWARZ_REBUILD_GROWTH` (at least
         ``rebuild_iterations``)."""
-        if not (self.parallel and self.preconditioner == "schwarz"):
+        approximate = self.preconditioner == "twolevel" or (
+            self.parallel and self.preconditioner == "schwarz")  # fmt: skip
+        if not approximate:
             return self.rebuild_iterations
         fresh = getattr(self, "_fresh_iterations", 0)
         return max(self.rebuild_iterations, SCHWARZ_REBUILD_GROWTH * fresh)
