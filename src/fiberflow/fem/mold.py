@@ -586,6 +586,7 @@ class CavityRun(Run):
         self.contact = contact
         self._midpoint = False
         self.control.tol = math.inf
+        self.predict = False  # the active set changes the Dirichlet dofs between solves
 
     def solve_at(self, s: float) -> tuple[float, float, int, Array, Array, Array]:
         """Solve at travel ``s``; at a state (not the midpoint start), again after releases,

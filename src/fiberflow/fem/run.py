@@ -22,7 +22,7 @@ from . import output as _out
 from . import parallel as _par
 from .errors import AccuracyError, NonFiniteError, OrientationError, SimulationError
 from .flow import LagrangianFlow
-from .stepper import MAX_HALVINGS, StepControl, Stepper
+from .stepper import MAX_HALVINGS, Predictor, StepControl, Stepper
 
 __all__ = ["Problem", "Run", "checkpoint_name", "resume_found"]
 
@@ -111,6 +111,8 @@ class Run:
         self.k = 0
         self.D_guess = D_guess
         self.stepper = Stepper(integrator)
+        self.predictor = Predictor()  # the first guess of the exact Newton solves
+        self.predict = True  # off where the Dirichlet set changes between solves (a mold)
         self.control = StepControl(step_tol, length)
         problem.meta.setdefault("step_tol", step_tol)  # another tolerance takes other steps
         self.hist: dict[str, list] = {k: [] for k in hist_keys}
@@ -146,7 +148,7 @@ class Run:
                   "up": flow.S.up.vec.FV().NumPy().copy(), "stretch": np.array(self.stretch),
                   "nonlinear": np.array([flow.nonlinear.warm, flow.nonlinear.newton]),
                   "step": np.array(self.k)}  # fmt: skip
-        arrays |= self.stepper.state() | self.control.state()
+        arrays |= self.stepper.state() | self.control.state() | self.predictor.state()
         arrays["corrections"] = self.corrections
         if self.D_guess is not None:
             arrays["D_guess"] = self.D_guess
@@ -175,6 +177,7 @@ class Run:
         self.k = int(arrays["step"])
         self.stepper.restore(arrays)
         self.control.restore(arrays)
+        self.predictor.restore(arrays)
         self.corrections = arrays.get("corrections", np.zeros(2)).copy()
         if "up" in arrays:  # the solver state the next step starts from (bit-identical resume)
             self.flow.S.up.vec.FV().NumPy()[:] = arrays["up"]
@@ -244,10 +247,37 @@ class Run:
     def solve_at(self, s: float) -> tuple[float, float, int, Array, Array, Array]:
         """Solve at drive travel ``s``; returns ``(w, w_s, solves, u/w_s dofs, L/w_s, D)``."""
         w, w_s = self.problem.speed(s)
+        predicting = self._predicting()
+        if predicting:
+            self._predict(s)
         its, D = self.flow.solve(self.A, w_s, self.D_guess, self.k)
         self.D_guess = D
+        if predicting:
+            self.predictor.push(s, self.flow.S.up.vec.FV().NumPy(), w_s)
         u = self.flow.S.up.components[0].vec.FV().NumPy() / w_s
         return w, w_s, its, u, self.flow.element_L() / w_s, D
+
+    def _predicting(self) -> bool:
+        """Whether the solves start from the predictor: a rate-dependent law under the exact
+        Newton method, which linearizes at the guess's own rates (a Picard solve, the lagged
+        viscosity and a linear law do not depend on the guess)."""
+        flow = self.flow
+        return self.predict and not flow.law.linear and flow.nonlinear.exact_newton(flow.S)
+
+    def _predict(self, s: float) -> None:
+        """Start the solve at travel ``s`` from the extrapolation of the last solutions
+        (:class:`~fiberflow.fem.stepper.Predictor`) on the free dofs. The Dirichlet dofs keep
+        the last data: a change of the drive speed scales the whole guess as before
+        (:meth:`StokesSolver.set_drive_velocity
+        <fiberflow.fem.stokes.StokesSolver.set_drive_velocity>`)."""
+        flow = self.flow
+        inc = self.predictor.increment(s)
+        if inc is None:
+            return
+        x = flow.S.up.vec.FV().NumPy()
+        free = np.ones(len(x), dtype=bool)
+        free[: flow.S.V.ndof] = ~flow.S.dirichlet_mask()
+        x[free] += inc[free]
 
     def advance(self) -> None:
         """From state ``k`` to ``k + 1``: solve at ``k``, record, update the nodes and ``A``."""

@@ -26,17 +26,19 @@ exactly the output grid.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["INTEGRATORS", "MAX_HALVINGS", "StepControl", "Stepper"]
+__all__ = ["INTEGRATORS", "MAX_HALVINGS", "Predictor", "StepControl", "Stepper"]
 
 Array = NDArray[np.float64]
 INTEGRATORS = ("ab2", "euler")
 #: The smallest step is the output interval over ``2**MAX_HALVINGS``.
 MAX_HALVINGS = 16
+#: The highest order of the extrapolated first guess of a nonlinear solve (:class:`Predictor`).
+PREDICTOR_ORDER = 2
 _FAC, _FACMAX, _FACMIN = 0.9, 2.0, 0.1  # safety factor and growth limits (Hairer et al., II.4)
 
 
@@ -165,3 +167,58 @@ class StepControl:
         return {"tol": tol, "length": self.length, "accepted": self.accepted,
                 "rejected": self.rejected, "smallest": self.smallest,
                 "largest_error": self.largest_error}  # fmt: skip
+
+
+@dataclass
+class Predictor:
+    """The first guess of a state's nonlinear solve, extrapolated from the last solves.
+
+    The mesh is Lagrangian, so a solution dof belongs to the same material point from one
+    state to the next, and the solution per unit drive speed ``x = up / w`` (velocity and
+    pressure) is a smooth function of the travel ``s``. The guess at ``s`` is the polynomial
+    extrapolation (Lagrange form) through the last ``q + 1`` solves ``(s_j, x_j)``, ``q`` up to
+    :data:`PREDICTOR_ORDER`: order 1 is the secant predictor of continuation methods (Allgower &
+    Georg, *Introduction to Numerical Continuation Methods*, SIAM 2003), and extrapolating the
+    last solutions is how implicit integrators start their Newton iterations (Hairer & Wanner,
+    *Solving ODEs II*, IV.8). The error of order ``q`` is ``O(ds^(q+1))`` against ``O(ds)`` of
+    the last solution. Measured on the paper's no-slip IISO run (relative error of the element
+    rates, after the start): 2.3e-2 for the last solution, 2.7e-3 to 5e-3 linear, 1.3e-3 to
+    1.8e-3 quadratic; cubic was worse on the coarse case (47 solves against 37).
+    """
+
+    s: list[float] = field(default_factory=list)  # travels of the last solves, oldest first
+    x: list[Array] = field(default_factory=list)  # their solutions per unit drive speed
+    w: float = 1.0  # the drive speed of the last solve
+
+    def push(self, s: float, up: Array, w: float) -> None:
+        """Remember the solve at travel ``s`` (solution ``up`` at drive speed ``w``); a solve
+        at the travel of the last one (an active-set repeat) replaces it."""
+        if self.s and s == self.s[-1]:
+            self.s.pop(), self.x.pop()
+        keep = PREDICTOR_ORDER + 1
+        self.s, self.x, self.w = (self.s + [s])[-keep:], (self.x + [up / w])[-keep:], w
+
+    def increment(self, s: float) -> Array | None:
+        """``w (x_q(s) - x_last)``, what the prediction of the highest order ``q`` the history
+        allows adds to the last solution (at its speed ``w``); ``None`` without two earlier
+        solves before ``s``."""
+        t = self.s
+        if len(t) < 2 or not all(a < b for a, b in zip(t, [*t[1:], s])):
+            return None
+        guess = np.zeros_like(self.x[-1])
+        for j, xj in enumerate(self.x):  # Lagrange extrapolation through all kept solves
+            guess += np.prod([(s - tm) / (t[j] - tm) for m, tm in enumerate(t) if m != j]) * xj
+        return self.w * (guess - self.x[-1])
+
+    def state(self) -> dict[str, Array]:
+        """Arrays for a checkpoint (empty before the first solve)."""
+        if not self.s:
+            return {}
+        return {"pred_s": np.array(self.s), "pred_x": np.array(self.x), "pred_w": np.array(self.w)}
+
+    def restore(self, arrays: dict[str, Array]) -> None:
+        """Inverse of :meth:`state` (a checkpoint without it: no prediction for two states)."""
+        if "pred_s" in arrays:
+            self.s = [float(v) for v in arrays["pred_s"]]
+            self.x = [v.copy() for v in arrays["pred_x"]]
+            self.w = float(arrays["pred_w"])
