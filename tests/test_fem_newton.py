@@ -201,10 +201,10 @@ def test_coarse_noslip_iiso_solves_per_step():
     """Exact Newton: few solves per step once warm. Coarse paper case (maxh 15, 2 layers, 7
     steps to 14 %): step 0 starts cold (Anderson-Picard from the equibiaxial guess, then Newton,
     plus the starting midpoint solve), steps 1-2 are still on the ramp; every later step is warm
-    and takes at most 3 solves (observed 2-3: the first Newton solve absorbs the plates' new
-    position, the second reaches the tolerance by the residual estimate). The mean over all
-    steps, the cold ones included, is bounded by 6 (observed 4.75 = 38/8; Anderson-Picard with
-    the pointwise tangent took 11 = 88/8, issue 15)."""
+    and takes at most 3 solves (observed 1-3: the predicted guess is 1e-2 off on these large
+    steps, and one or two Newton solves reach the tolerance by the residual estimate). The mean
+    over all steps, the cold ones included, is bounded by 6 (observed 4.63 = 37/8; 4.75 = 38/8
+    before the predictor; Anderson-Picard with the pointwise tangent took 11 = 88/8, issue 15)."""
     from fiberflow.fem import paper_A0, simulate
 
     r = simulate(paper_A0(), model="iiso", eta=1e5, beta=99.0, bc="noslip", compression=0.14,
@@ -212,6 +212,53 @@ def test_coarse_noslip_iiso_solves_per_step():
     its = np.asarray(r.iterations)
     assert np.all(its[3:] <= 3), its
     assert its.mean() <= 6.0, its
+
+
+def test_predictor_gives_one_solve_per_warm_step():
+    """The extrapolated first guess (:class:`fiberflow.fem.stepper.Predictor`) on a coarse
+    no-slip IISO run with the paper run's step (maxh 15, 2 layers, 15 steps to 14 %; 2 s).
+    After the orientation's start near the plates (steps 0-7: the guess is 1e-2 off there) the
+    quadratic extrapolation is within about 1.5e-3 of the rates, so one exact Newton solve
+    reaches the stopping estimate (``SAFETY * estimate < tol``): observed one solve on each of
+    steps 8-15, two without the predictor (the first solve absorbs the step's change of about
+    2e-2). The mean over all steps is bounded by 3.5: observed 50 solves / 15 steps = 3.33, 55 /
+    15 = 3.67 without the predictor."""
+    from fiberflow.fem import paper_A0, simulate
+
+    r = simulate(paper_A0(), model="iiso", eta=1e5, beta=99.0, bc="noslip", compression=0.14,
+                 maxh=15.0, n_steps=15, layers=2, progress=False)  # fmt: skip
+    its = np.asarray(r.iterations)
+    assert its[8:].mean() <= 1.5, its
+    assert its.sum() / 15 <= 3.5, its
+
+
+def test_predictor_extrapolates_quadratics_exactly_and_checkpoints():
+    """Lagrange extrapolation through the last three solves is exact for a solution quadratic
+    in the travel (unevenly spaced, at another drive speed each: the guess is per unit speed,
+    returned at the last speed); with two solves it is linear; a repeat at the same travel
+    replaces the last solve; the checkpoint arrays restore the same prediction."""
+    from fiberflow.fem.stepper import Predictor
+
+    a, b, c = RNG.standard_normal((3, 7))
+
+    def x(s):
+        return a + b * s + c * s * s
+
+    p = Predictor()
+    assert p.increment(1.0) is None
+    p.push(0.0, 2.0 * x(0.0), 2.0)
+    assert p.increment(1.0) is None
+    p.push(0.3, 0.5 * (x(0.3) + 1.0), 0.5)
+    p.push(0.3, 0.5 * x(0.3), 0.5)  # the same travel again: replaces the last solve
+    lin = x(0.3) + (0.9 - 0.3) / 0.3 * (x(0.3) - x(0.0))
+    np.testing.assert_allclose(p.increment(0.9), 0.5 * (lin - x(0.3)), rtol=1e-12, atol=1e-12)
+    p.push(0.5, 3.0 * x(0.5), 3.0)
+    np.testing.assert_allclose(p.increment(0.9), 3.0 * (x(0.9) - x(0.5)), rtol=1e-12,
+                               atol=1e-12)  # fmt: skip
+    assert p.increment(0.5) is None  # no extrapolation to a travel already solved
+    q = Predictor()
+    q.restore(p.state())
+    assert np.array_equal(q.increment(0.9), p.increment(0.9))
 
 
 def test_drive_speed_change_scales_the_guess(flow):
