@@ -10,12 +10,14 @@ below ``tol``. Strategies (docs/numerics.md, nonlinear iteration):
   secant matrix plus the coupling through the element-mean rate at which each element's
   viscosity is evaluated, globalized by a backtracking line search on the residual norm (IISO
   with no-slip plates is not strongly elliptic, docs/theory.md section 5). A warm step starts
-  with Newton; a cold one with ``picard_steps`` Anderson-Picard solves until the change is below
-  :data:`EXACT_SWITCH`; Newton goes on while it contracts. When the line search fails the step
-  is undone and the step continues with Anderson-accelerated Picard. Under MPI, and with the
-  iterative solver for a model with a symmetric tangent (MinRes), Newton uses the model's
-  pointwise tangent at the element-mean ``D`` after :data:`NEWTON_SWITCH`, undone (Newton off
-  for the run) when it does not reduce the change.
+  with Newton, from the velocity the run loop extrapolated from the last solves
+  (:class:`~fiberflow.fem.stepper.Predictor`); a cold one with ``picard_steps``
+  Anderson-Picard solves until the change is below :data:`EXACT_SWITCH`; Newton goes on while
+  it contracts. When the line search fails the step is undone and the step continues with
+  Anderson-accelerated Picard. Under MPI, and with the iterative solver for a model with a
+  symmetric tangent (MinRes), Newton uses the model's pointwise tangent at the element-mean
+  ``D`` after :data:`NEWTON_SWITCH`, undone (Newton off for the run) when it does not reduce the
+  change.
 * ``"anderson"``: Picard with Anderson mixing of depth ``anderson_depth`` (Anderson 1965, J. ACM
   12:547; Walker & Ni 2011, SIAM J. Numer. Anal. 49:1715).
 * ``"picard"``: plain Picard (no mixing, no Newton).
@@ -50,7 +52,10 @@ EXACT_SWITCH = 1e-2
 NEWTON_KEEP = 0.3
 #: The iteration stops after an exact Newton step whose change times the residual's reduction
 #: (the next change, estimated: the step is ``J^-1 F``) is below ``tol / SAFETY``. The estimate
-#: was up to 3 times below the next change observed on no-slip IISO: a margin of 10.
+#: was up to 3 times below the next change observed on no-slip IISO, up to 4.1 times on the
+#: paper run with the predicted guess (one more Newton step after each stop changed ``D`` by at
+#: most 8e-6 for ``tol = 1e-4``; with a margin of 3 by 7.5e-5, the estimate 5.7 times below):
+#: a margin of 10.
 SAFETY = 10.0
 #: A residual below this fraction of the residual's scale (the reactions included,
 #: :attr:`StokesSolver.residual_scale`) is round-off: the line search accepts it.

@@ -203,7 +203,7 @@ class Predictor:
         allows adds to the last solution (at its speed ``w``); ``None`` without two earlier
         solves before ``s``."""
         t = self.s
-        if len(t) < 2 or not all(a < b for a, b in zip(t, [*t[1:], s])):
+        if len(t) < 2 or not all(a < b for a, b in zip(t, [*t[1:], s], strict=True)):
             return None
         guess = np.zeros_like(self.x[-1])
         for j, xj in enumerate(self.x):  # Lagrange extrapolation through all kept solves
