@@ -99,3 +99,12 @@ def test_squeeze_with_the_twolevel_preconditioner_matches_direct(beta):
     np.testing.assert_allclose(t.force, d.force, rtol=1e-9)
     np.testing.assert_allclose(t.semi_axes, d.semi_axes, rtol=1e-8)
     assert np.all(t.linear_iterations > f.linear_iterations)
+
+
+def test_case_file_key():
+    from fiberflow.case import CaseError, parse_case
+
+    case = parse_case('[solver]\nlinear = "iterative"\npreconditioner = "twolevel"\n')
+    assert case.simulate_kwargs()["preconditioner"] == "twolevel"
+    with pytest.raises(CaseError, match="solver.preconditioner"):
+        parse_case('[solver]\npreconditioner = "bddc"\n')

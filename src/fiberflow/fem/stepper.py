@@ -181,9 +181,7 @@ class Predictor:
     Georg, *Introduction to Numerical Continuation Methods*, SIAM 2003), and extrapolating the
     last solutions is how implicit integrators start their Newton iterations (Hairer & Wanner,
     *Solving ODEs II*, IV.8). The error of order ``q`` is ``O(ds^(q+1))`` against ``O(ds)`` of
-    the last solution. Measured on the paper's no-slip IISO run (relative error of the element
-    rates, after the start): 2.3e-2 for the last solution, 2.7e-3 to 5e-3 linear, 1.3e-3 to
-    1.8e-3 quadratic; cubic was worse on the coarse case (47 solves against 37).
+    the last solution (measured errors: docs/numerics.md, nonlinear iteration).
     """
 
     s: list[float] = field(default_factory=list)  # travels of the last solves, oldest first
