@@ -1,6 +1,6 @@
 """Sparse Cholesky factorization with Intel MKL PARDISO, for the Stokes solver's velocity block.
 
-Optional: it needs the ``mkl`` wheel (``pip install "fiberflow[fast]"``), whose ``libmkl_rt``
+It needs the ``mkl`` wheel (a dependency of fiberflow on Linux x86_64), whose ``libmkl_rt``
 this module loads with :mod:`ctypes`; nothing else of MKL is used. Without it
 :func:`available` is ``False`` and the Stokes solver uses NGSolve's own sparse Cholesky.
 
@@ -167,7 +167,7 @@ class PardisoCholesky(_Handle):
     def __init__(self, M: sp.spmatrix, *, single: bool = False) -> None:
         lib = _library()
         if lib is None:
-            raise PardisoError("MKL PARDISO is not available: pip install mkl (or fiberflow[fast])")
+            raise PardisoError("MKL PARDISO is not available: pip install mkl (Linux x86_64)")
         if M.shape[0] != M.shape[1]:
             raise ValueError(f"PardisoCholesky needs a square matrix, got shape {M.shape}")
         self._lib, self.n, self.single = lib, int(M.shape[0]), bool(single)
@@ -240,7 +240,7 @@ class PardisoLU(_Handle):
                  symmetric: bool) -> None:  # fmt: skip
         lib = _library()
         if lib is None:
-            raise PardisoError("MKL PARDISO is not available: pip install mkl (or fiberflow[fast])")
+            raise PardisoError("MKL PARDISO is not available: pip install mkl (Linux x86_64)")
         self._lib, self.symmetric = lib, bool(symmetric)
         self._mtype = _MTYPE_SYMMETRIC_INDEFINITE if symmetric else _MTYPE_NONSYMMETRIC
         self._ia = np.ascontiguousarray(indptr, dtype=np.int32)

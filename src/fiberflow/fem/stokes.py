@@ -847,7 +847,7 @@ def _mkl_choice(name: str, value: str, fallback: str) -> str:
     if value == "auto":
         return "pardiso" if pardiso.available() else fallback
     if value == "pardiso" and not pardiso.available():
-        raise ValueError(f"{name}='pardiso' needs MKL: pip install mkl (or fiberflow[fast])")
+        raise ValueError(f"{name}='pardiso' needs MKL: pip install mkl (Linux x86_64)")
     return value
 
 
