@@ -87,6 +87,18 @@ def test_implausible_orders_are_flagged():
     assert not diverging.converged
 
 
+def test_diverging_sequence_is_not_extrapolated():
+    """Differences that grow toward the fine end (order <= 0) give the finest value and a positive
+    bar of Fs times the spread, not a Richardson step the wrong way with a negative bar (seen on
+    an OCC axis-ratio sequence 1.0612, 1.0544, 1.0470: estimate 1.14, error -0.12)."""
+    f = power(H_CONST, -0.3)
+    e = estimate_convergence(H_CONST, f)
+    assert not e.converged and "grow under refinement" in e.reason
+    assert e.order < 0
+    assert e.estimate == f[np.argmin(H_CONST)]
+    assert e.error == pytest.approx(SAFETY_FACTOR * np.ptp(f))
+
+
 def test_array_values_element_wise():
     # a "force history": 3 instants, the first identically zero on every level
     f = np.stack([np.zeros(4), power(H_CONST, 1.0), power(H_CONST, 2.0, f0=-1.0)], axis=1)

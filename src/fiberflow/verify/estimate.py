@@ -24,7 +24,9 @@ observed order lies outside ``order_range`` (default ``(0.5, 6.0)``: below 0.5 t
 multiplies the last difference by more than ``1 / (2^0.5 - 1) = 2.4``, above 6 no scheme here is
 that accurate and the differences are round-off). An order above the range is replaced by the
 range's upper bound in the extrapolate and the error bar (which makes the bar larger, never
-smaller); an order below it is kept. Both cases are named in ``reason``. Levels whose
+smaller); an order below it is kept, except a non-positive one (the differences grow toward the
+fine end, so the sequence diverges): then, as for an oscillation, ``estimate`` is the finest
+value and ``error`` ``Fs`` times the spread. Both cases are named in ``reason``. Levels whose
 differences are all within ``atol`` (round-off) give the finest value with ``error = atol``,
 ``order`` NaN and ``converged = True``.
 
@@ -175,12 +177,14 @@ def estimate_convergence(
                        r21, r32)
     p = np.where(oscill | flat, np.nan, p)
     low, high = (p < lo), (p > hi)
+    grows = ~(oscill | flat) & (p <= 0)  # the differences grow toward the fine end: diverging
     p_eff = np.where(high, hi, p)
     with np.errstate(invalid="ignore", divide="ignore"):
         denom = r21**p_eff - 1.0
-        est = np.where(oscill | flat, f1, f1 + (f1 - f2) / denom)
+        no_rate = oscill | grows  # no extrapolation: the finest value, the spread as the bar
+        est = np.where(no_rate | flat, f1, f1 + (f1 - f2) / denom)
         spread = np.ptp(fs, axis=0)
-        err = np.where(flat, tiny, np.where(oscill, safety_factor * spread,
+        err = np.where(flat, tiny, np.where(no_rate, safety_factor * spread,
                                             safety_factor * np.abs(e21) / denom))
     undefined = ~(oscill | flat) & ~np.isfinite(p)
     ok = ~(oscill | low | high | undefined)
@@ -189,7 +193,9 @@ def estimate_convergence(
         reasons.append("observed order undefined (the fixed point left p > 0)")
     if np.any(oscill):
         reasons.append("oscillatory or non-monotone sequence")
-    if np.any(low):
+    if np.any(grows):
+        reasons.append("differences grow under refinement (order <= 0: not extrapolated)")
+    if np.any(low & ~grows):
         reasons.append(f"observed order below {lo}")
     if np.any(high):
         reasons.append(f"observed order above {hi} (estimate and error use p = {hi})")
