@@ -45,6 +45,7 @@ Solvers:
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -433,8 +434,6 @@ class StokesSolver:
     def _tasks(self):
         """``ngsolve.TaskManager()`` for problems above :data:`THREADS_MIN_DOFS`; a no-op below,
         where the spinning worker threads cost more than they give on a shared 2-core machine."""
-        import contextlib
-
         from ngsolve import TaskManager
 
         if self.threads and not self.parallel and self.ndof >= THREADS_MIN_DOFS:
@@ -705,12 +704,15 @@ class StokesSolver:
         the weighted pressure mass matrix factored."""
         from .twolevel import TwoLevelPreconditioner
 
+        # PARDISO outside the TaskManager (MKL runs its own threads), as in _factored_blocks
+        tasks = contextlib.nullcontext() if self.factor == "pardiso" else self._tasks()
+        with tasks:
+            Ainv = TwoLevelPreconditioner(self.a_v.mat, self.mesh, self.dim,
+                                          ~self.dirichlet_mask(), factor=self.factor)
         with self._tasks():
-            self.twolevel = TwoLevelPreconditioner(self.a_v.mat, self.mesh, self.dim,
-                                                   ~self.dirichlet_mask(), factor=self.factor)
             self.m_p.Assemble()
             Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
-        return self.twolevel, Minv
+        return Ainv, Minv
 
     def _distributed_blocks(self):
         """Under MPI, the velocity block without gathering it: two-level additive Schwarz (one
