@@ -11,13 +11,13 @@ two-grid cycle
 
     x = S^-1 b,   x += A_1^-1 R (b - A x),   x += S^-T (b - A x)
 
-with ``A_1`` the P1 block factored exactly (a sparse Cholesky of about an eighth of the velocity
+with ``A_1`` the P1 block factored exactly (a sparse Cholesky of about a seventh of the velocity
 dofs on a tetrahedral mesh; PARDISO or NGSolve's ``sparsecholesky``), ``R`` the restriction to
 the vertex dofs (an injection in the hierarchical basis) and ``S`` one block Gauss-Seidel sweep
 over vertex stars: each block holds every velocity component of one vertex and of the edges
-through it, so it couples the components that an anisotropic viscosity couples and contains the
-local near-null modes of the grad-div term (the patch smoother of Schoeberl 1999, Computing
-62:249, and Pavarino 1994 for p-versions). The cycle is symmetric positive definite for an SPD
+through it, so it couples the components that an anisotropic viscosity couples (patch smoothers:
+Schoeberl 1999, Computing 62:249; Pavarino 1994 for p-versions; edge-only blocks took three
+times the iterations). The cycle is symmetric positive definite for an SPD
 ``A`` (forward sweep before, backward sweep after the exact coarse solve), as MinRes needs.
 
 Measured (``python benchmarks/bench_twolevel.py``; README): the MinRes iterations of the saddle
@@ -79,6 +79,8 @@ class TwoLevelPreconditioner:
 
         from . import pardiso
 
+        if factor not in ("pardiso", "sparsecholesky"):
+            raise ValueError(f"factor must be 'pardiso' or 'sparsecholesky', got {factor!r}")
         free = np.asarray(free, dtype=bool)
         nv = mesh.nv
         edge_vertices = _edge_vertices(mesh)
@@ -91,10 +93,8 @@ class TwoLevelPreconditioner:
         self.mat, self.coarse_dofs, self.blocks = mat, int(coarse.sum()), len(blocks)
         if factor == "pardiso":
             self.coarse = pardiso.ngsolve_inverse(mat, coarse)
-        elif factor == "sparsecholesky":
-            self.coarse = mat.Inverse(BitArray(coarse), inverse="sparsecholesky")
         else:
-            raise ValueError(f"factor must be 'pardiso' or 'sparsecholesky', got {factor!r}")
+            self.coarse = mat.Inverse(BitArray(coarse), inverse="sparsecholesky")
         self.smoother = mat.CreateBlockSmoother([b.tolist() for b in blocks])
 
     def operator(self) -> Any:
