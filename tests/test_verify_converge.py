@@ -44,6 +44,16 @@ def test_levels_refine_by_the_ratio():
         mesh_levels(parse_case(CASE), levels=2)
 
 
+def test_a_rim_size_scales_with_the_level():
+    """A graded mesh is refined as a whole: before, the rim size stayed fixed, so the levels were
+    not one mesh refined and a fine level with maxh below it failed to mesh."""
+    lv = mesh_levels(parse_case(CASE.replace("layers = 1", "layers = 1\nrim_maxh = 5.0")),
+                     levels=3, ratio=2.0)  # fmt: skip
+    assert [m["rim_maxh"] for m in lv] == [5.0, 2.5, 1.25]
+    assert [m["maxh"] for m in lv] == [20.0, 10.0, 5.0]
+    assert all(m["rim_maxh"] is None for m in mesh_levels(parse_case(CASE), levels=3))
+
+
 def test_levels_coarsen_from_the_finest():
     lv = mesh_levels(parse_case(CASE.replace("layers = 1", "layers = 3")), levels=3, ratio=2.0,
                      finest=True)  # fmt: skip

@@ -70,10 +70,12 @@ def _default_mesh(kw: dict[str, Any]) -> tuple[float, int]:
 
 def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5, *,
                 finest: bool = False) -> list[dict[str, Any]]:  # fmt: skip
-    """``maxh``, ``layers`` and the mesh size ``h`` of each level, coarsest first.
+    """``maxh``, ``layers``, ``rim_maxh`` and the mesh size ``h`` of each level, coarsest first.
 
     The case's mesh is the coarsest level (refined by ``ratio^k``), or with ``finest`` the finest
-    one (coarsened: ``maxh ratio^k`` and ``layers / ratio^k``, rounded up, at least 1).
+    one (coarsened: ``maxh ratio^k`` and ``layers / ratio^k``, rounded up, at least 1). A rim
+    size (``rim_maxh``, a graded mesh) scales with ``maxh``, so that every level is the same
+    graded mesh refined uniformly; ``h`` stays the size away from the rim.
     """
     if levels < 3:
         raise ValueError(f"levels must be at least 3 (an observed order needs three), got {levels}")
@@ -83,15 +85,18 @@ def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5, *,
     maxh0, layers0 = _default_mesh(kw)
     height = kw["h0"] / 2.0 if kw["symmetric"] else kw["h0"]
     layered = kw.get("mesh_kind", "layered") == "layered"
+    rim0 = kw.get("rim_maxh")
     out = []
     for k in range(levels):
         j = k - (levels - 1) if finest else k
         maxh = maxh0 / ratio**j
+        rim = None if rim0 is None else rim0 / ratio**j
         if not layered:  # an unstructured mesh has no layers: maxh is its size
-            out.append({"maxh": maxh, "layers": None, "h": maxh})
+            out.append({"maxh": maxh, "layers": None, "rim_maxh": rim, "h": maxh})
             continue
         layers = max(1, math.ceil(layers0 * ratio**j - 1e-9))
-        out.append({"maxh": maxh, "layers": layers, "h": (maxh**2 * height / layers) ** (1 / 3)})
+        out.append({"maxh": maxh, "layers": layers, "rim_maxh": rim,
+                    "h": (maxh**2 * height / layers) ** (1 / 3)})  # fmt: skip
     return out
 
 
@@ -139,12 +144,12 @@ def converge(case: Any, out: str | Path, *, levels: int = 4, ratio: float = 2**0
                          f"got {time_levels}")  # fmt: skip
     out = Path(out)
     mesh = mesh_levels(case, levels, ratio)
-    runs = [_run(case, out / f"mesh_{k}", progress, maxh=m["maxh"], layers=m["layers"])
-            for k, m in enumerate(mesh)]  # fmt: skip
+    runs = [_run(case, out / f"mesh_{k}", progress, maxh=m["maxh"], layers=m["layers"],
+                 rim_maxh=m["rim_maxh"]) for k, m in enumerate(mesh)]  # fmt: skip
     kw = case.simulate_kwargs()
     n0 = kw["n_steps"] or math.ceil(kw["compression"] / (0.005 if kw["bc"] == "slip" else 0.01))
     steps = [n0 * 2**j for j in range(time_levels)]
-    coarse = {"maxh": mesh[0]["maxh"], "layers": mesh[0]["layers"]}
+    coarse = {key: mesh[0][key] for key in ("maxh", "layers", "rim_maxh")}
     truns = [runs[0]] + [_run(case, out / f"steps_{j}", progress, n_steps=n, **coarse)
                          for j, n in enumerate(steps[1:], start=1)]  # fmt: skip
     series = [q for q in quantities if q != "force"]
