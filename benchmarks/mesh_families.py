@@ -1,0 +1,90 @@
+"""Mesh families for the paper's tensorial no-slip case (issue 13, item 2): the same case on
+layered and unstructured (OCC) meshes, half and full height, with and without rim grading.
+
+Each family is one ``fiberflow.verify.converge`` study (its folder is reused: finished runs are
+not redone), so a family can be extended by a level later. For the force and the axis ratio at
+the end (14 % compression) the script prints the values per level and two estimates: the study's
+own (monotonicity checked over all levels) and the GCI from the three finest levels only (Celik
+et al. 2008, J. Fluids Eng. 130:078001: the procedure on the three finest grids), then whether
+the families' three-finest bands overlap.
+
+    python benchmarks/mesh_families.py --out runs/families                     # all (hours)
+    python benchmarks/mesh_families.py --out runs/families --only occ-rim --levels 5
+
+The default levels are those the issue's note quotes; the finest levels take 5-25 min each on
+2 cores (up to 470k DOFs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+#: family -> ([mesh] table of its coarsest level, default number of levels).
+FAMILIES: dict[str, tuple[str, int]] = {
+    "layered-a4": ("maxh = 6.0\nlayers = 2", 5),  # in-plane / through-thickness size 4
+    "layered-a8": ("maxh = 12.0\nlayers = 2", 6),  # aspect 8
+    "occ-half": ('maxh = 3.0\nkind = "occ"', 5),
+    "occ-full": ('maxh = 3.0\nkind = "occ"\nsymmetric = false', 4),
+    "occ-rim": ('maxh = 3.0\nkind = "occ"\nrim_maxh = 1.0', 4),  # rim a third of maxh
+    "layered-rim": ("maxh = 3.0\nrim_maxh = 1.0\nlayers = 6", 3),
+}
+QUANTITIES = ("force_final", "axis_ratio_final")
+
+
+def case_text(mesh: str) -> str:
+    """``examples/noslip_tensorial.toml`` with its ``[mesh]`` table replaced by ``mesh``."""
+    path = Path(__file__).resolve().parents[1] / "examples" / "noslip_tensorial.toml"
+    text = path.read_text()
+    head, rest = text.split("[mesh]", 1)
+    tail = rest[rest.index("\n[") :]  # the tables after [mesh]
+    return f"{head}[mesh]\n{mesh}\n{tail}"
+
+
+def study(name: str, out: Path, levels: int) -> dict:
+    from fiberflow.case import parse_case
+    from fiberflow.verify import converge, estimate_convergence
+
+    mesh, _ = FAMILIES[name]
+    s = converge(parse_case(case_text(mesh)), out / name, levels=levels, time_levels=3,
+                 quantities=QUANTITIES, progress=False)  # fmt: skip
+    row = {}
+    for q in QUANTITIES:
+        e = s.mesh[q]
+        h, v = list(e.h), list(e.values)  # finest first
+        three = estimate_convergence(h[:3], v[:3])
+        row[q] = {"h": h, "values": v, "estimate": e.estimate, "error": e.error,
+                  "converged": e.converged, "three": [three.estimate, three.error,
+                                                      three.order, three.converged]}  # fmt: skip
+    return row
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="runs/families")
+    p.add_argument("--only", nargs="*", choices=list(FAMILIES), default=list(FAMILIES))
+    p.add_argument("--levels", type=int, default=None, help="default: each family's own")
+    a = p.parse_args()
+    out = Path(a.out)
+    rows = {}
+    for name in a.only:
+        rows[name] = study(name, out, a.levels or FAMILIES[name][1])
+        for q, r in rows[name].items():
+            vals = " / ".join(f"{v:.6g}" for v in r["values"][::-1])
+            est, err, order, ok = r["three"]
+            print(f"{name:12s} {q:17s} coarsest->finest {vals}\n{'':30s}study {r['estimate']:.6g}"
+                  f" ± {r['error']:.3g} ({'converged' if r['converged'] else 'flagged'}); three "
+                  f"finest {est:.6g} ± {err:.3g}, order {order:.2f}", flush=True)  # fmt: skip
+    for q in QUANTITIES:
+        bands = {n: (r[q]["three"][0] - r[q]["three"][1], r[q]["three"][0] + r[q]["three"][1])
+                 for n, r in rows.items()}  # fmt: skip
+        for i, m in enumerate(bands):
+            for n in list(bands)[i + 1:]:
+                (a0, a1), (b0, b1) = bands[m], bands[n]
+                print(f"{q:17s} {m:12s} {n:12s} {'overlap' if a0 <= b1 and b0 <= a1 else 'apart'}")
+    (out / "families.json").write_text(json.dumps(rows, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
