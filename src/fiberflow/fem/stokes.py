@@ -683,8 +683,7 @@ class StokesSolver:
         self.factor_seconds = time.perf_counter() - t0
         E0, E1 = self.X.Embedding(0), self.X.Embedding(1)
         self._Ainv = Ainv
-        op = Ainv.operator() if hasattr(Ainv, "operator") else Ainv
-        return E0 @ op @ E0.T + E1 @ Minv @ E1.T
+        return E0 @ Ainv @ E0.T + E1 @ Minv @ E1.T
 
     def _factored_blocks(self):
         """The velocity block factored whole (PARDISO or sparse Cholesky; under MPI
@@ -708,7 +707,7 @@ class StokesSolver:
         tasks = contextlib.nullcontext() if self.factor == "pardiso" else self._tasks()
         with tasks:
             Ainv = TwoLevelPreconditioner(self.a_v.mat, self.mesh, self.dim,
-                                          ~self.dirichlet_mask(), factor=self.factor)
+                                          ~self.dirichlet_mask(), factor=self.factor).operator()
         with self._tasks():
             self.m_p.Assemble()
             Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())

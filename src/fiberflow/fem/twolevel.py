@@ -98,7 +98,7 @@ class TwoLevelPreconditioner:
         self.smoother = mat.CreateBlockSmoother([b.tolist() for b in blocks])
 
     def operator(self) -> Any:
-        """The cycle as an ``ngsolve.BaseMatrix``."""
+        """The cycle as an ``ngsolve.BaseMatrix`` (its ``release()`` frees the P1 factor)."""
         return _cycle_class()(self)
 
     def release(self) -> None:
@@ -139,6 +139,9 @@ def _cycle_class() -> type:
 
         def IsComplex(self) -> bool:
             return False
+
+        def release(self) -> None:
+            self.pre.release()
 
         def Mult(self, b, x) -> None:
             p = self.pre
