@@ -1,18 +1,20 @@
 """Mesh families for the paper's tensorial no-slip case (issue 13, item 2): the same case on
 layered and unstructured (OCC) meshes, half and full height, with and without rim grading.
 
-Each family is one ``fiberflow.verify.converge`` study (its folder is reused: finished runs are
-not redone), so a family can be extended by a level later. For the force and the axis ratio at
-the end (14 % compression) the script prints the values per level and two estimates: the study's
-own (monotonicity checked over all levels) and the GCI from the three finest levels only (Celik
-et al. 2008, J. Fluids Eng. 130:078001: the procedure on the three finest grids), then whether
-the families' three-finest bands overlap.
+Each family is one ``fiberflow.verify.converge`` study of mesh levels only (``time_levels = 0``;
+its folder is reused: finished runs are not redone), so a family can be extended by a level
+later. For the force at 0 %, 7 % and 14 % compression and the axis ratio and angle at 14 % the
+script prints the values per level and two estimates: the study's own (monotonicity checked over
+all levels) and the GCI from the three finest levels only (Celik et al. 2008, J. Fluids Eng.
+130:078001: the procedure on the three finest grids), then whether the families' three-finest
+bands overlap.
 
     python benchmarks/mesh_families.py --out runs/families                     # all (hours)
-    python benchmarks/mesh_families.py --out runs/families --only occ-rim --levels 5
+    python benchmarks/mesh_families.py --out runs/families --only occ-rim-fine occ-full-rim
 
-The default levels are those the issue's note quotes; the finest levels take 5-25 min each on
-2 cores (up to 470k DOFs).
+The coarse families refine by sqrt 2 from maxh 3-12 mm; the graded OCC ones that resolve the
+thickness (``occ-rim-fine``, ``occ-full-rim``) start at maxh 1.06-1.34 mm and refine by 2^(1/3),
+up to about 1M DOFs. The finest levels take 5-40 min each on 2 cores.
 """
 
 from __future__ import annotations
@@ -21,16 +23,29 @@ import argparse
 import json
 from pathlib import Path
 
-#: family -> ([mesh] table of its coarsest level, default number of levels).
-FAMILIES: dict[str, tuple[str, int]] = {
-    "layered-a4": ("maxh = 6.0\nlayers = 2", 5),  # in-plane / through-thickness size 4
-    "layered-a8": ("maxh = 12.0\nlayers = 2", 6),  # aspect 8
-    "occ-half": ('maxh = 3.0\nkind = "occ"', 5),
-    "occ-full": ('maxh = 3.0\nkind = "occ"\nsymmetric = false', 4),
-    "occ-rim": ('maxh = 3.0\nkind = "occ"\nrim_maxh = 1.0', 4),  # rim a third of maxh
-    "layered-rim": ("maxh = 3.0\nrim_maxh = 1.0\nlayers = 6", 3),
+import numpy as np
+
+#: 1.06 mm / 0.35 mm: the first graded OCC level resolved through the thickness (3 elements
+#: across the half height); the fine families refine from it by 2^(1/3) to stay within 1M DOFs.
+FINE_MAXH = 3.0 / 2**1.5
+FINE_RATIO = 2 ** (1 / 3)
+#: family -> ([mesh] table of its coarsest level, default number of levels, refinement ratio).
+FAMILIES: dict[str, tuple[str, int, float]] = {
+    "layered-a4": ("maxh = 6.0\nlayers = 2", 5, 2**0.5),  # in-plane / through-thickness size 4
+    "layered-a8": ("maxh = 12.0\nlayers = 2", 6, 2**0.5),  # aspect 8
+    "occ-half": ('maxh = 3.0\nkind = "occ"', 5, 2**0.5),
+    "occ-full": ('maxh = 3.0\nkind = "occ"\nsymmetric = false', 4, 2**0.5),
+    "occ-rim": ('maxh = 3.0\nkind = "occ"\nrim_maxh = 1.0', 4, 2**0.5),  # rim a third of maxh
+    "layered-rim": ("maxh = 3.0\nrim_maxh = 1.0\nlayers = 6", 3, 2**0.5),
+    "occ-rim-fine": (f'maxh = {FINE_MAXH!r}\nkind = "occ"\nrim_maxh = {FINE_MAXH / 3!r}', 3,
+                     FINE_RATIO),  # fmt: skip
+    "occ-full-rim": (f'maxh = {FINE_MAXH * FINE_RATIO!r}\nkind = "occ"\n'
+                     f"rim_maxh = {FINE_MAXH * FINE_RATIO / 3!r}\nsymmetric = false", 3,
+                     FINE_RATIO),  # fmt: skip
 }
-QUANTITIES = ("force_final", "axis_ratio_final")
+#: Reported per family: the force at 0 %, half-way (7 %) and 14 %, the axis ratio and angle at 14 %.
+REPORTED = ("force_initial", "force_half", "force_final", "axis_ratio_final", "angle_final")
+QUANTITIES = ("force_initial", "force", "force_final", "axis_ratio_final", "angle_final")
 
 
 def case_text(mesh: str) -> str:
@@ -45,15 +60,22 @@ def case_text(mesh: str) -> str:
 def study(name: str, out: Path, levels: int) -> dict:
     from fiberflow.case import parse_case
     from fiberflow.verify import converge, estimate_convergence
+    from fiberflow.verify.converge import ANGLE_ATOL
 
-    mesh, _ = FAMILIES[name]
-    s = converge(parse_case(case_text(mesh)), out / name, levels=levels, time_levels=3,
-                 quantities=QUANTITIES, progress=False)  # fmt: skip
+    mesh, _, ratio = FAMILIES[name]
+    s = converge(parse_case(case_text(mesh)), out / name, levels=levels, ratio=ratio,
+                 time_levels=0, quantities=QUANTITIES, progress=False)  # fmt: skip
     row = {}
-    for q in QUANTITIES:
-        e = s.mesh[q]
-        h, v = list(e.h), list(e.values)  # finest first
-        three = estimate_convergence(h[:3], v[:3])
+    for q in REPORTED:
+        if q == "force_half":  # the force series at the middle state
+            e = s.mesh["force"]
+            series = np.asarray(e.values, dtype=float)
+            h, v = list(e.h), list(series[:, series.shape[1] // 2])
+            e = estimate_convergence(h, v)
+        else:
+            e = s.mesh[q]
+            h, v = list(e.h), list(e.values)  # finest first
+        three = estimate_convergence(h[:3], v[:3], atol=ANGLE_ATOL if q == "angle_final" else 0.0)
         row[q] = {"h": h, "values": v, "estimate": e.estimate, "error": e.error,
                   "converged": e.converged, "three": [three.estimate, three.error,
                                                       three.order, three.converged]}  # fmt: skip
@@ -76,7 +98,7 @@ def main() -> None:
             print(f"{name:12s} {q:17s} coarsest->finest {vals}\n{'':30s}study {r['estimate']:.6g}"
                   f" ± {r['error']:.3g} ({'converged' if r['converged'] else 'flagged'}); three "
                   f"finest {est:.6g} ± {err:.3g}, order {order:.2f}", flush=True)  # fmt: skip
-    for q in QUANTITIES:
+    for q in REPORTED:
         bands = {n: (r[q]["three"][0] - r[q]["three"][1], r[q]["three"][0] + r[q]["three"][1])
                  for n, r in rows.items()}  # fmt: skip
         for i, m in enumerate(bands):

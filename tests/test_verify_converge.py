@@ -103,3 +103,16 @@ def test_too_few_time_levels_stop_before_any_run(tmp_path, capsys):
     assert main(["converge", str(case), "--time-levels", "2", "--out", str(out)]) == 2
     assert "time_levels must be at least 3" in capsys.readouterr().err
     assert not (out / "mesh_0").exists()
+
+
+def test_no_time_levels_runs_the_mesh_levels_only(tmp_path):
+    """``time_levels = 0``: a study of fine meshes only, with no step-size runs."""
+    study = converge(parse_case(CASE), tmp_path, levels=3, time_levels=0,
+                     quantities=["force_final"])  # fmt: skip
+    assert study.time == {}
+    assert len(study.mesh["force_final"].values) == 3
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["mesh_0", "mesh_1",
+                                                                          "mesh_2"]  # fmt: skip
+    assert json.loads((tmp_path / "convergence.json").read_text())["time"] == {}
+    with pytest.raises(ValueError, match="or 0"):
+        converge(parse_case(CASE), tmp_path, levels=3, time_levels=1)

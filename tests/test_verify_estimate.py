@@ -99,6 +99,18 @@ def test_diverging_sequence_is_not_extrapolated():
     assert e.error == pytest.approx(SAFETY_FACTOR * np.ptp(f))
 
 
+def test_undefined_order_is_not_extrapolated():
+    """Unequal ratios and nearly equal differences: Celik's fixed point has no positive solution.
+    The finest value with Fs times the spread, flagged, not NaN (a slip IISO axis ratio,
+    1 + 4.4e-10 / 2.5e-10 / 4.0e-11 on layered levels with rounded layer counts)."""
+    h = [2.884499140614816, 3.634241185664279, 5.768998281229633]
+    f = [1.0000000004431286, 1.0000000002524054, 1.0000000000402345]
+    e = estimate_convergence(h, f)
+    assert math.isnan(e.order) and not e.converged and "undefined" in e.reason
+    assert e.estimate == f[0]
+    assert e.error == pytest.approx(SAFETY_FACTOR * np.ptp(f))
+
+
 def test_array_values_element_wise():
     # a "force history": 3 instants, the first identically zero on every level
     f = np.stack([np.zeros(4), power(H_CONST, 1.0), power(H_CONST, 2.0, f0=-1.0)], axis=1)

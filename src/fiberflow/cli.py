@@ -552,7 +552,8 @@ def _add_converge(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="output folder (default: [output] folder, else results/<case>)")
     p.add_argument("--levels", type=int, default=4, help="mesh levels (>= 3, default 4)")
     p.add_argument("--ratio", type=float, default=2**0.5, help="refinement ratio (default 1.41)")
-    p.add_argument("--time-levels", type=int, default=3, help="step sizes (>= 3, default 3)")
+    p.add_argument("--time-levels", type=int, default=3,
+                   help="step sizes (>= 3, default 3; 0: mesh levels only)")
     p.add_argument("--quantities", nargs="+", choices=QUANTITIES, help="default: all")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_converge, resume=True)

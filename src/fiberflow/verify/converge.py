@@ -3,9 +3,10 @@
 :func:`converge` runs a squeeze case (:class:`fiberflow.case.Case`) on ``levels`` meshes refined
 uniformly, in plane (``maxh / ratio^k``) and through the thickness (``layers * ratio^k``, rounded
 up), at the case's time step, and on ``time_levels`` step sizes (``n_steps * 2^j``) on the
-coarsest mesh. For each quantity it gives the values per level, the observed order, the
-Richardson estimate and the grid-convergence-index error bar (:func:`estimate_convergence`,
-Roache's safety factor 1.25), and flags quantities that do not converge monotonically.
+coarsest mesh (none with ``time_levels = 0``: a study of fine meshes only). For each quantity it
+gives the values per level, the observed order, the Richardson estimate and the
+grid-convergence-index error bar (:func:`estimate_convergence`, Roache's safety factor 1.25),
+and flags quantities that do not converge monotonically.
 
 Mesh size of a level: ``h = (maxh^2 dz)^(1/3)`` with ``dz`` the layer thickness, the edge of a
 cube of the elements' volume scale (rounding the layer count makes the through-thickness ratio
@@ -139,29 +140,38 @@ def converge(case: Any, out: str | Path, *, levels: int = 4, ratio: float = 2**0
     bad = [q for q in quantities if q not in QUANTITIES]
     if bad:
         raise ValueError(f"unknown quantities {bad}; expected some of {list(QUANTITIES)}")
-    if time_levels < 3:  # checked before any run, as levels is (mesh_levels)
-        raise ValueError(f"time_levels must be at least 3 (an observed order needs three), "
-                         f"got {time_levels}")  # fmt: skip
+    if time_levels < 3 and time_levels != 0:  # checked before any run, as levels is
+        raise ValueError(f"time_levels must be at least 3 (an observed order needs three) or 0 "
+                         f"(mesh levels only), got {time_levels}")  # fmt: skip
     out = Path(out)
     mesh = mesh_levels(case, levels, ratio)
     runs = [_run(case, out / f"mesh_{k}", progress, maxh=m["maxh"], layers=m["layers"],
                  rim_maxh=m["rim_maxh"]) for k, m in enumerate(mesh)]  # fmt: skip
+    time = _time_study(case, out, runs[0], mesh[0], time_levels, quantities, progress)
+    study = ConvergenceStudy(_estimates([m["h"] for m in mesh][::-1], runs[::-1], quantities),
+                             time, mesh)  # fmt: skip
+    _write(study, out)
+    return study
+
+
+def _time_study(case: Any, out: Path, coarsest: dict[str, Any], level: dict[str, Any],
+                time_levels: int, quantities: Sequence[str],
+                progress: bool) -> dict[str, ConvergenceEstimate]:  # fmt: skip
+    """The step-size levels on the coarsest mesh (``coarsest``: its run at the case's step);
+    none for ``time_levels = 0``."""
+    if time_levels == 0:
+        return {}
     kw = case.simulate_kwargs()
     n0 = kw["n_steps"] or math.ceil(kw["compression"] / (0.005 if kw["bc"] == "slip" else 0.01))
     steps = [n0 * 2**j for j in range(time_levels)]
-    coarse = {key: mesh[0][key] for key in ("maxh", "layers", "rim_maxh")}
-    truns = [runs[0]] + [_run(case, out / f"steps_{j}", progress, n_steps=n, **coarse)
-                         for j, n in enumerate(steps[1:], start=1)]  # fmt: skip
-    series = [q for q in quantities if q != "force"]
+    coarse = {key: level[key] for key in ("maxh", "layers", "rim_maxh")}
+    truns = [coarsest] + [_run(case, out / f"steps_{j}", progress, n_steps=n, **coarse)
+                          for j, n in enumerate(steps[1:], start=1)]  # fmt: skip
     for tr, n in zip(truns, steps, strict=True):  # the force at the coarsest grid's states
         tr["force"] = tr["force"][:: n // n0]
-    study = ConvergenceStudy(
-        _estimates([m["h"] for m in mesh][::-1], runs[::-1], quantities),
-        _estimates([kw["compression"] / n for n in steps][::-1], truns[::-1],
-                   series + (["force"] if "force" in quantities else [])),
-        mesh)  # fmt: skip
-    _write(study, out)
-    return study
+    series = [q for q in quantities if q != "force"]
+    return _estimates([kw["compression"] / n for n in steps][::-1], truns[::-1],
+                      series + (["force"] if "force" in quantities else []))  # fmt: skip
 
 
 def _write(study: ConvergenceStudy, out: Path) -> None:

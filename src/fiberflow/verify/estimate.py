@@ -25,10 +25,11 @@ multiplies the last difference by more than ``1 / (2^0.5 - 1) = 2.4``, above 6 n
 that accurate and the differences are round-off). An order above the range is replaced by the
 range's upper bound in the extrapolate and the error bar (which makes the bar larger, never
 smaller); an order below it is kept, except a non-positive one (the differences grow toward the
-fine end, so the sequence diverges): then, as for an oscillation, ``estimate`` is the finest
-value and ``error`` ``Fs`` times the spread. Both cases are named in ``reason``. Levels whose
-differences are all within ``atol`` (round-off) give the finest value with ``error = atol``,
-``order`` NaN and ``converged = True``.
+fine end, so the sequence diverges) or an undefined one (the fixed point has no positive
+solution, as when ``|e32 / e21|`` is near 1 with unequal ratios): then, as for an oscillation,
+``estimate`` is the finest value and ``error`` ``Fs`` times the spread. Each case is named in
+``reason``. Levels whose differences are all within ``atol`` (round-off) give the finest value
+with ``error = atol``, ``order`` NaN and ``converged = True``.
 
 Values may be scalars or arrays (a force history, a field); every element is estimated
 separately and ``converged`` is the conjunction (``converged_each`` holds the elements).
@@ -178,15 +179,15 @@ def estimate_convergence(
     p = np.where(oscill | flat, np.nan, p)
     low, high = (p < lo), (p > hi)
     grows = ~(oscill | flat) & (p <= 0)  # the differences grow toward the fine end: diverging
+    undefined = ~(oscill | flat) & ~np.isfinite(p)
     p_eff = np.where(high, hi, p)
     with np.errstate(invalid="ignore", divide="ignore"):
         denom = r21**p_eff - 1.0
-        no_rate = oscill | grows  # no extrapolation: the finest value, the spread as the bar
+        no_rate = oscill | grows | undefined  # not extrapolated: the finest value, the spread
         est = np.where(no_rate | flat, f1, f1 + (f1 - f2) / denom)
         spread = np.ptp(fs, axis=0)
         err = np.where(flat, tiny, np.where(no_rate, safety_factor * spread,
                                             safety_factor * np.abs(e21) / denom))
-    undefined = ~(oscill | flat) & ~np.isfinite(p)
     ok = ~(oscill | low | high | undefined)
     reasons = []
     if np.any(undefined):
