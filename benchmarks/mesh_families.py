@@ -31,7 +31,7 @@ FINE_MAXH = 3.0 / 2**1.5
 FINE_RATIO = 2 ** (1 / 3)
 #: family -> ([mesh] table of its coarsest level, default number of levels, refinement ratio).
 FAMILIES: dict[str, tuple[str, int, float]] = {
-    "layered-a4": ("maxh = 6.0\nlayers = 2", 5, 2**0.5),  # in-plane / through-thickness size 4
+    "layered-a4": ("maxh = 6.0\nlayers = 2", 6, 2**0.5),  # in-plane / through-thickness size 4
     "layered-a8": ("maxh = 12.0\nlayers = 2", 6, 2**0.5),  # aspect 8
     "occ-half": ('maxh = 3.0\nkind = "occ"', 5, 2**0.5),
     "occ-full": ('maxh = 3.0\nkind = "occ"\nsymmetric = false', 4, 2**0.5),
