@@ -688,30 +688,33 @@ class StokesSolver:
     def _factored_blocks(self):
         """The velocity block factored whole (PARDISO or sparse Cholesky; under MPI
         ``masterinverse``) and the weighted pressure mass matrix factored."""
-        if self.factor == "pardiso":  # outside the TaskManager: MKL runs its own threads
-            Ainv = pardiso.ngsolve_inverse(self.a_v.mat, ~self.dirichlet_mask())
-        else:
-            with self._tasks():
+        with self._factor_tasks():
+            if self.factor == "pardiso":
+                Ainv = pardiso.ngsolve_inverse(self.a_v.mat, ~self.dirichlet_mask())
+            else:
                 Ainv = self.a_v.mat.Inverse(self.V.FreeDofs(), inverse=self.factor)
-        with self._tasks():
-            self.m_p.Assemble()
-            Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
-        return Ainv, Minv
+        return Ainv, self._pressure_block()
 
     def _twolevel_blocks(self):
         """The velocity block by the two-level cycle (its P1 part factored with ``factor``) and
         the weighted pressure mass matrix factored."""
         from .twolevel import TwoLevelPreconditioner
 
-        # PARDISO outside the TaskManager (MKL runs its own threads), as in _factored_blocks
-        tasks = contextlib.nullcontext() if self.factor == "pardiso" else self._tasks()
-        with tasks:
+        with self._factor_tasks():
             Ainv = TwoLevelPreconditioner(self.a_v.mat, self.mesh, self.dim,
                                           ~self.dirichlet_mask(), factor=self.factor).operator()
+        return Ainv, self._pressure_block()
+
+    def _factor_tasks(self):
+        """The threading context of a velocity factorization: none for PARDISO (MKL runs its own
+        threads), :meth:`_tasks` otherwise."""
+        return contextlib.nullcontext() if self.factor == "pardiso" else self._tasks()
+
+    def _pressure_block(self):
+        """The weighted pressure mass matrix, assembled and factored (:meth:`_block_inverse`)."""
         with self._tasks():
             self.m_p.Assemble()
-            Minv = self.m_p.mat.Inverse(inverse=self._block_inverse())
-        return Ainv, Minv
+            return self.m_p.mat.Inverse(inverse=self._block_inverse())
 
     def _distributed_blocks(self):
         """Under MPI, the velocity block without gathering it: two-level additive Schwarz (one
@@ -722,9 +725,7 @@ class StokesSolver:
         4 ranks."""
         from . import parallel as par
 
-        with self._tasks():
-            self.m_p.Assemble()
-            Minv = self.m_p.mat.Inverse(inverse="masterinverse")
+        Minv = self._pressure_block()  # "masterinverse" under MPI; before the Schwarz setup
         self.schwarz = par.SchwarzPreconditioner(self.a_v.mat, ~self.dirichlet_mask(),
                                                  self._rigid_dof_modes(), par.world())
         return self.schwarz.operator(), Minv

@@ -109,6 +109,11 @@ def _quantities(r: Any) -> dict[str, Any]:
             "volume_final": float(r.volume[-1]), "force": np.asarray(r.force, dtype=float)}
 
 
+def _mesh_changes(level: dict[str, Any]) -> dict[str, Any]:
+    """The case changes that build a level of :func:`mesh_levels`."""
+    return {key: level[key] for key in ("maxh", "layers", "rim_maxh")}
+
+
 def _run(case: Any, folder: Path, progress: bool, **changes: Any) -> dict[str, Any]:
     from fiberflow.fem import simulate
 
@@ -145,8 +150,8 @@ def converge(case: Any, out: str | Path, *, levels: int = 4, ratio: float = 2**0
                          f"(mesh levels only), got {time_levels}")  # fmt: skip
     out = Path(out)
     mesh = mesh_levels(case, levels, ratio)
-    runs = [_run(case, out / f"mesh_{k}", progress, maxh=m["maxh"], layers=m["layers"],
-                 rim_maxh=m["rim_maxh"]) for k, m in enumerate(mesh)]  # fmt: skip
+    runs = [_run(case, out / f"mesh_{k}", progress, **_mesh_changes(m))
+            for k, m in enumerate(mesh)]  # fmt: skip
     time = _time_study(case, out, runs[0], mesh[0], time_levels, quantities, progress)
     study = ConvergenceStudy(_estimates([m["h"] for m in mesh][::-1], runs[::-1], quantities),
                              time, mesh)  # fmt: skip
@@ -164,7 +169,7 @@ def _time_study(case: Any, out: Path, coarsest: dict[str, Any], level: dict[str,
     kw = case.simulate_kwargs()
     n0 = kw["n_steps"] or math.ceil(kw["compression"] / (0.005 if kw["bc"] == "slip" else 0.01))
     steps = [n0 * 2**j for j in range(time_levels)]
-    coarse = {key: level[key] for key in ("maxh", "layers", "rim_maxh")}
+    coarse = _mesh_changes(level)
     truns = [coarsest] + [_run(case, out / f"steps_{j}", progress, n_steps=n, **coarse)
                           for j, n in enumerate(steps[1:], start=1)]  # fmt: skip
     for tr, n in zip(truns, steps, strict=True):  # the force at the coarsest grid's states
