@@ -209,7 +209,9 @@ def _env() -> dict[str, str]:
     return env
 
 
-def _launch(n: int, *args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+def _launch(n: int, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """``mpirun -np n python args``; ``timeout`` only guards against a hang (a loaded machine
+    oversubscribed with ranks can take minutes), the tests time what they mean to time."""
     more = ["--oversubscribe"] if _open_mpi() else []  # more ranks than cores
     cmd = [str(_mpirun()), *more, "-np", str(n), sys.executable, *args]
     return subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=timeout)
@@ -226,7 +228,7 @@ def serial(tmp_path_factory):
     """The runner's cases run serially."""
     tmp = tmp_path_factory.mktemp("serial")
     cmd = [sys.executable, str(RUNNER), str(tmp / "serial.json"), str(tmp / "serial")]
-    proc = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads((tmp / "serial.json").read_text())
 
@@ -268,7 +270,7 @@ def test_mpi_files(runs):
 def _refused(tmp_path: Path, n: int, says: str) -> None:
     case = HERE.parent / "examples" / "noslip_tensorial.toml"
     proc = _launch(n, "-m", "fiberflow.cli", "squeeze", str(case), "--out", str(tmp_path),
-                   "--no-progress", timeout=60)  # fmt: skip
+                   "--no-progress", timeout=300)  # fmt: skip
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert says in proc.stderr
     assert proc.stderr.count("fiberflow: error") == 1  # rank 0 reports, the others stay silent
@@ -302,7 +304,7 @@ comm.barrier()
 @pytest.mark.parametrize(("who", "says"), [("one", "rank-local error"), ("all", None)])
 def test_stop_together_under_mpirun(who, says):
     t0 = time.monotonic()
-    proc = _launch(3, "-c", STOP, who, timeout=60)
+    proc = _launch(3, "-c", STOP, who, timeout=300)
     assert proc.returncode == 3, proc.stderr[-2000:]  # the code of the rank that stopped first
     if says is None:  # all ranks failed alike: a clean exit, nobody reports on rank 1's behalf
         assert "rank-local error" not in proc.stderr

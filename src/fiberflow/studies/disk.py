@@ -25,7 +25,8 @@ needs reorientation (tensorial: longer across the fibers) or the three-dimension
 walls, where both the tensorial and (at ``R_s = 100``, converged) the IISO front grow longer
 along the fibers, IISO by about half as much. The no-slip IISO solve is mesh sensitive: on 16
 sectors Picard converges in 11 to 29 solves per step and the exact Newton iteration of
-:mod:`fiberflow.fem.nonlinear` in 3, to the same front (ratio along/across equal to 6 digits); on
+:mod:`fiberflow.fem.nonlinear`, started from the extrapolated state, in 1 to 3 (12 to 13 for the
+first state, from rest), to the same front (ratio along/across equal to 6 digits); on
 24 sectors both stall after 0.75 mm of gate travel (Picard at a relative change of 2e-4 after 40
 solves; Newton, 3 solves per step until then, still on that step after 7 wall minutes; the states
 before agree with the coarse mesh to about 20 %), the symptom docs/theory.md section 5 predicts
