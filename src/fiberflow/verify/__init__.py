@@ -3,11 +3,14 @@
 * :mod:`fiberflow.verify.estimate`: observed order, Richardson extrapolate, GCI error bar.
 * :mod:`fiberflow.verify.references`: lubricated, Stefan and Gent-Lindley squeeze forces.
 * :mod:`fiberflow.verify.axisym`: an axisymmetric Taylor-Hood Stokes solver for the initial force.
+* :mod:`fiberflow.verify.axisym_squeeze`: the axisymmetric Lagrangian squeeze (the reference for
+  the no-slip force history, with or without sticking plate contact).
 * :mod:`fiberflow.verify.converge`: a squeeze case on refined meshes and steps, with error bars
   (``fiberflow converge``).
 """
 
 from .axisym import AxisymmetricResult, axisymmetric_force, axisymmetric_mesh, graded_coordinates
+from .axisym_squeeze import AxisymmetricSqueeze, axisymmetric_squeeze
 from .converge import QUANTITIES, ConvergenceStudy, converge, mesh_levels
 from .estimate import SAFETY_FACTOR, ConvergenceEstimate, estimate_convergence, observed_order
 from .references import (
@@ -28,10 +31,12 @@ __all__ = [
     "QUANTITIES",
     "SAFETY_FACTOR",
     "AxisymmetricResult",
+    "AxisymmetricSqueeze",
     "ConvergenceEstimate",
     "ConvergenceStudy",
     "axisymmetric_force",
     "axisymmetric_mesh",
+    "axisymmetric_squeeze",
     "converge",
     "estimate_convergence",
     "finite_aspect_force",

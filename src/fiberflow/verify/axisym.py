@@ -166,18 +166,6 @@ def axisymmetric_force(
     observed order is 1.2 on uniform meshes (the rim-corner singularity), 2.4 with grading 2 and
     3.1-3.4 with grading 3. Slip plates: exact for any mesh (module docstring).
     """
-    from ngsolve import (
-        H1,
-        BilinearForm,
-        CoefficientFunction,
-        GridFunction,
-        InnerProduct,
-        VectorH1,
-        dx,
-        grad,
-        x,
-    )
-
     if bc not in BCS:
         raise ValueError(f"bc must be 'slip' or 'noslip', got {bc!r}")
     for name, val in (("R", R), ("h", h), ("eta", eta), ("V", V)):
@@ -185,10 +173,41 @@ def axisymmetric_force(
             raise ValueError(f"{name} must be a positive finite number, got {val!r}")
     maxh = h / 32.0 if maxh is None else float(maxh)
     mesh, corner = axisymmetric_mesh(R, h / 2.0, maxh, grading, zone)
+    X = stokes_space(mesh, bc)
+    up, force = plate_solve(X, eta, V)
+    mid = _midplane_force(mesh, up, eta)
+    return AxisymmetricResult(force, float(mid), maxh, corner, float(grading), X.ndof, mesh.ne)
+
+
+def stokes_space(mesh, bc: str):
+    """The Taylor-Hood space (P2 velocity, P1 pressure) of the meridian mesh: ``u_r = 0`` on the
+    axis (and on the top plate for ``"noslip"``), ``u_z`` prescribed on the midplane and the
+    top plate."""
+    from ngsolve import H1, VectorH1
+
     plates_r = "axis|top" if bc == "noslip" else "axis"
-    Vs = VectorH1(mesh, order=2, dirichletx=plates_r, dirichlety="mid|top")
-    Q = H1(mesh, order=1)
-    X = Vs * Q
+    return VectorH1(mesh, order=2, dirichletx=plates_r, dirichlety="mid|top") * H1(mesh, order=1)
+
+
+def plate_solve(X, eta: float, V: float, stuck: dict[int, float] | None = None):
+    """The axisymmetric Stokes solution on the mesh's current geometry (deformed, if a
+    deformation is set: the weight ``r`` is the current radius) with the top plate moving at
+    ``-V/2`` and the midplane at rest; returns ``(up, force)``, the force (N) on the top plate
+    from the dissipation ``F V = 2 * 2 pi int 2 eta eps:eps r dr dz`` of the upper half (module
+    docstring). ``stuck``: further velocity dofs held at the given values (free-surface nodes
+    that touched the plate and move with it; they are part of the plate, so the force by
+    dissipation includes them)."""
+    from ngsolve import (
+        BilinearForm,
+        BitArray,
+        CoefficientFunction,
+        GridFunction,
+        InnerProduct,
+        dx,
+        grad,
+        x,
+    )
+
     (u, p), (v, q) = X.TnT()
     r = x
 
@@ -203,19 +222,21 @@ def axisymmetric_force(
     def ddot(e1, e2):  # eps:eps with the shear counted twice
         return e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2] + 2 * e1[3] * e2[3]
 
+    mesh = X.mesh
     a = BilinearForm(X)
     a += (2 * eta * ddot(eps(u), eps(v)) - p * div(v) - q * div(u)) * r * dx
     a.Assemble()
     up = GridFunction(X)
     up.components[0].Set(CoefficientFunction((0, -V / 2.0)), definedon=mesh.Boundaries("top"))
+    free = BitArray(X.FreeDofs())
+    for dof, value in (stuck or {}).items():
+        free.Clear(dof)
+        up.vec[dof] = value
     rhs = -(a.mat * up.vec)
-    up.vec.data += a.mat.Inverse(X.FreeDofs(), inverse="umfpack") * rhs
+    up.vec.data += a.mat.Inverse(free, inverse="umfpack") * rhs
     # the discrete dissipation a(u, u) of the half-height (the p-terms vanish, see above)
     half = InnerProduct(up.vec, a.mat * up.vec)
-    force = 2.0 * 2.0 * math.pi * half / V * 1e-6
-    mid = _midplane_force(mesh, up, eta)
-    return AxisymmetricResult(float(force), float(mid), maxh, corner, float(grading), X.ndof,
-                              mesh.ne)
+    return up, float(2.0 * 2.0 * math.pi * half / V * 1e-6)
 
 
 def _midplane_force(mesh, up, eta: float) -> float:

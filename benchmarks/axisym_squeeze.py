@@ -1,0 +1,103 @@
+"""Axisymmetric Lagrangian squeeze: the reference for the 3D no-slip force history (issue 13).
+
+The paper's cylinder (R = 30 mm, h0 = 6 mm) with a Newtonian charge (eta = 1e5 Pa s, plate speed
+1 mm/s) squeezed between no-slip plates to 14 % in 14 intervals
+(:func:`fiberflow.verify.axisym_squeeze.axisymmetric_squeeze`):
+
+1. without plate contact (the 3D engine's model) on meshes graded toward the rim corner
+   (``maxh = h0/16, h0/32, h0/64``, grading 3) with 4 and 8 midpoint steps per interval: the
+   force at 0 / 7 / 10 / 12 / 14 %, the midplane radius at 14 %, the first compression at which
+   the rolling free surface passed through the plate, and the GCI estimate of the force from the
+   three meshes at 8 steps per interval (:func:`fiberflow.verify.estimate_convergence`);
+2. with sticking contact (``contact=True``) on the same meshes: how much the missing plate
+   contact changes the force;
+3. with ``--families DIR`` (the output of ``benchmarks/mesh_families.py --model newtonian``): the
+   3D force of every family level against the estimate of 1.
+
+``PYTHONPATH=src OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/axisym_squeeze.py
+[--families runs/newt]`` (about 40 min on one core; ``--quick`` drops the finest mesh).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fiberflow.verify import estimate_convergence
+from fiberflow.verify.axisym_squeeze import axisymmetric_squeeze
+
+R, H0, ETA, V, C, N = 30.0, 6.0, 1.0e5, 1.0, 0.14, 14
+REPORTED = (0, 7, 10, 12, 14)  # output states (= % compression)
+
+
+def sweep(divisions: tuple[int, ...], contact: bool) -> list:
+    runs = []
+    for n in divisions:
+        for sub in (4, 8):
+            t = time.perf_counter()
+            r = axisymmetric_squeeze(R, H0, ETA, V, C, N, maxh=H0 / n, substeps=sub,
+                                     contact=contact)  # fmt: skip
+            crossed = np.nonzero(r.fold_gap < 0)[0]
+            first = f"{r.compression[crossed[0]]:.2f}" if len(crossed) else "-"
+            print(f"  h0/{n:<3d} {sub} steps  ndof {r.ndof:6d}  F "
+                  + " ".join(f"{r.force[k]:8.2f}" for k in REPORTED)
+                  + f"  r_mid {r.radius_mid[-1]:.4f}  contact r {r.contact_radius[-1]:.3f}"
+                  f"  crossed at {first}  volume {r.volume[-1] / r.volume[0] - 1:+.1e}"
+                  f"  ({time.perf_counter() - t:.0f} s)", flush=True)  # fmt: skip
+            runs.append((n, sub, r))
+    return runs
+
+
+def estimate(runs: list) -> dict[int, tuple[float, float, float]]:
+    """GCI estimate (value, error, order) of the force per reported state, finest steps."""
+    fine = [(n, r) for n, sub, r in runs if sub == 8][::-1]  # finest first
+    h = [H0 / n for n, _ in fine]
+    out = {}
+    for k in REPORTED:
+        e = estimate_convergence(h, [r.force[k] for _, r in fine])
+        out[k] = (float(e.estimate), float(e.error), float(e.order))
+        print(f"  {k:2d} %: {e.estimate:.2f} +- {e.error:.2g} N (order {e.order:.2f}"
+              f"{'' if e.converged else ', flagged'}); steps 4 -> 8 on the finest mesh: "
+              f"{fine[0][1].force[k] - [r for n, s, r in runs if s == 4][-1].force[k]:+.2f} N")
+    return out
+
+
+def families(folder: Path, ref: dict[int, tuple[float, float, float]]) -> None:
+    for fam in sorted(p for p in folder.iterdir() if p.is_dir()):
+        for run in sorted(fam.glob("mesh_*/results.json")):
+            d = json.loads(run.read_text())
+            F = d["force_full_speed"]
+            if len(F) <= max(REPORTED):
+                continue
+            dev = " ".join(f"{F[k] / ref[k][0] - 1:+.2%}" for k in REPORTED)
+            print(f"  {fam.name:14s} {run.parent.name}  DOFs {d['info'].get('ndof', 0):7d}  "
+                  f"against 2D: {dev}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--families", type=Path, default=None)
+    p.add_argument("--quick", action="store_true", help="meshes h0/16 and h0/32 only")
+    a = p.parse_args()
+    divisions = (16, 32) if a.quick else (16, 32, 64)
+    print(f"R = {R} mm, h0 = {H0} mm, eta = {ETA:g} Pa s, V = {V} mm/s, no-slip, to {C:.0%}; "
+          f"force (N) at {', '.join(f'{k} %' for k in REPORTED)}")
+    print("1. without plate contact (the 3D engine's model)")
+    free = sweep(divisions, contact=False)
+    ref = estimate(free) if len(divisions) >= 3 else None
+    print("2. with sticking plate contact")
+    stuck = sweep(divisions, contact=True)
+    finest = {c: runs[-1][2] for c, runs in (("free", free), ("stuck", stuck))}
+    print("  contact over no contact, finest mesh: " + " ".join(
+        f"{finest['stuck'].force[k] / finest['free'].force[k] - 1:+.2%}" for k in REPORTED))
+    if a.families is not None and ref is not None:
+        print(f"3. the 3D families in {a.families} (force_full_speed) against the estimate of 1.")
+        families(a.families, ref)
+
+
+if __name__ == "__main__":
+    main()
