@@ -215,3 +215,16 @@ def test_tiny_default_reproduce_of_fig6_carries_error_bars(tmp_path, capsys):
     assert sorted(p.name for p in (tmp_path / "fem").iterdir())[:3] == [
         "noslip_iiso", "noslip_iiso_L1", "noslip_iiso_L2"]  # fmt: skip
     assert "FE error bars" in capsys.readouterr().out
+
+
+def test_crossing_notes_name_the_cases_that_passed_a_plate():
+    # hand-made level results: one case crossed on its coarser level only, one never
+    from fiberflow.studies._fem import LevelRuns, crossing_notes
+
+    runs = LevelRuns(results={("iiso", "noslip"): [{"info": {"plate_crossing": None}},
+                                                   {"info": {"plate_crossing": 0.13}}],
+                              ("tensorial", "noslip"): [{"info": {}}]},
+                     h={}, failed={}, errors=[])  # fmt: skip
+    notes = crossing_notes(runs)
+    assert len(notes) == 1
+    assert notes[0].startswith("iiso/noslip:") and "0.13" in notes[0] and "1 of 2" in notes[0]

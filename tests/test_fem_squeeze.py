@@ -111,3 +111,51 @@ def test_newtonian_lubricated_matches_analytic():
     a = squeeze(paper_A0(), "newtonian", beta=0.0, compression=0.1)
     np.testing.assert_allclose(r.semi_axes[-1], a.semi_axes[-1], rtol=5e-3)
     np.testing.assert_allclose(r.force[-1], a.force[-1], rtol=5e-3)
+
+
+def test_plate_overlap_measures_how_far_vertices_pass_the_plates():
+    # a stand-in flow with chosen vertex heights: the top plate of the meshed height h at
+    # compression c lies at h (1 - c), the bottom plate (or midplane) at 0; exact arithmetic
+    from types import SimpleNamespace
+
+    from fiberflow.fem.squeeze import plate_overlap
+
+    def flow(z):
+        xyz = np.column_stack([np.zeros(len(z)), np.zeros(len(z)), z])
+        return SimpleNamespace(nv=len(z), comm=None, vertex_positions=lambda idx: xyz[idx])
+
+    cm = SimpleNamespace(height=3.0)
+    top = 3.0 * (1.0 - 0.1)
+    assert plate_overlap(flow(np.array([0.0, 1.0, top])), cm, 0.1) == 0.0
+    assert plate_overlap(flow(np.array([0.0, top + 0.25, top])), cm, 0.1) == pytest.approx(0.25)
+    assert plate_overlap(flow(np.array([-0.5, top + 0.25])), cm, 0.1) == pytest.approx(0.5)
+
+
+def test_coarse_noslip_run_stays_between_the_plates(nonlubricated):
+    # the coarse no-slip meshes do not resolve the rolling free surface next to the rim, so it
+    # stays below the plate (plate_overlap is 0 to round-off) and no crossing is reported; the
+    # top plate's own vertices sit on the plate, so a plate placed too low would show here
+    for r in nonlubricated.values():
+        assert np.all(r.plate_overlap < 1e-12) and r.info["plate_crossing"] is None
+
+
+def test_first_crossing_warns_once_and_is_reported():
+    # SqueezeProblem's bookkeeping on a stand-in run whose vertices pass the top plate from the
+    # second state on: one RuntimeWarning, and info["plate_crossing"] is that state's compression
+    from types import SimpleNamespace
+
+    from fiberflow.fem.squeeze import SqueezeProblem
+
+    prob = SqueezeProblem.__new__(SqueezeProblem)
+    prob.cm = SimpleNamespace(height=3.0, h0=6.0)
+    prob.c = np.array([0.0, 0.05, 0.1])
+    z = {0: 2.0, 1: 3.0 * 0.95 + 1e-3, 2: 3.0 * 0.9 + 2e-3}
+    run = SimpleNamespace(hist={"plate_overlap": []}, info={}, k=0)
+    with pytest.warns(RuntimeWarning, match="plate contact") as caught:
+        for k in range(3):
+            run.k = k
+            run.flow = SimpleNamespace(nv=1, comm=None,
+                                       vertex_positions=lambda idx, k=k: np.array([[0, 0, z[k]]]))
+            run.hist["plate_overlap"].append(prob.overlap(run))
+    assert len(caught) == 1 and "0.05" in str(caught[0].message)
+    np.testing.assert_allclose(run.hist["plate_overlap"], [0.0, 1e-3, 2e-3], atol=1e-15)

@@ -80,6 +80,8 @@ def test_converge_writes_the_named_quantities_and_reuses_runs(tmp_path):
     assert f[0] < f[1] < f[2]  # from above: the coarse corner is stiff
     assert study.mesh["force_initial"].converged
     assert (tmp_path / "convergence_force_initial.png").exists()
+    # the coarse levels do not resolve the rolling free surface: none passed through the plate
+    assert [m["plate_crossing"] for m in data["levels"]] == [None] * 3
     stamp = (tmp_path / "mesh_2" / "checkpoint.npz").stat().st_mtime_ns  # no step is redone
     converge(parse_case(CASE), tmp_path, levels=3, time_levels=3)
     assert (tmp_path / "mesh_2" / "checkpoint.npz").stat().st_mtime_ns == stamp

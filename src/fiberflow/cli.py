@@ -538,6 +538,11 @@ def cmd_converge(args: argparse.Namespace) -> int:
             for q, e in est.items() if not hasattr(e.estimate, "__len__")]  # fmt: skip
     con.print(_table("convergence (Richardson estimate, GCI error bar)",
                      ["levels", "quantity", "estimate", "error", "order", "converged"], rows))
+    crossed = [(k, m["plate_crossing"]) for k, m in enumerate(study.levels)
+               if m.get("plate_crossing") is not None]  # fmt: skip
+    for k, c in crossed:
+        con.print(f"[yellow]mesh level {k}: the free surface passed through a plate from "
+                  f"compression {c:.4g} on (no plate contact in the model)[/]")  # fmt: skip
     con.print(f"wrote {out / 'convergence.json'}")
     ok = all(e.converged for est in (study.mesh, study.time) for e in est.values())
     return EXIT_OK if ok else EXIT_CLAIMS

@@ -117,6 +117,7 @@ class FEResult:
     factorizations: Array
     force_full_speed: Array
     mean_pressure: Array
+    plate_overlap: Array
     outline_mid: list[Array] = field(default_factory=list)
     outline_top: list[Array] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
@@ -144,7 +145,7 @@ HISTORY_KEYS = (
     "compression", "height", "time", "semi_axes", "angle", "A", "force", "plate_speed",
     "semi_axes_top", "angle_top", "volume", "A_min", "A_max", "iterations", "wall_time",
     "sigma33_normalized", "linear_iterations", "factorizations", "force_full_speed",
-    "mean_pressure",
+    "mean_pressure", "plate_overlap",
 )  # fmt: skip
 UNITS = {"length": "mm", "time": "s", "force": "N", "stress": "Pa", "angle": "rad",
          "volume": "mm^3"}  # fmt: skip
@@ -166,6 +167,26 @@ def plate_conditions(cm: CylinderMesh, bc: str, kappa: float,
     low = (SymmetryPlane("mid") if cm.symmetric
            else Wall("bottom", slip=slip, kappa=kappa + k_bottom))  # fmt: skip
     return [top, low, FreeSurface("side")]
+
+
+#: Overlap (relative to the charge's height) beyond which the charge has crossed a plate plane.
+OVERLAP_TOL = 1e-9
+
+
+def plate_overlap(flow: LagrangianFlow, cm: CylinderMesh, compression: float) -> float:
+    """How far (mm) a vertex of the charge lies beyond the plate planes at ``compression``: the
+    top plate at ``z = height (1 - compression)``, the bottom plate (or the symmetric half's
+    midplane) at ``z = 0``; 0 while every vertex lies between them (global under MPI).
+
+    The squeeze has no contact between the free surface and the plates beyond the charge's
+    original faces: next to a no-slip rim the free surface rolls over toward the plate and, once
+    it reaches it, passes through it, where real material would touch and stick. The axisymmetric
+    reference (:mod:`fiberflow.verify.axisym_squeeze`) shows when this happens and how much the
+    force changes with sticking contact (docs/numerics.md)."""
+    z = flow.vertex_positions(np.arange(flow.nv))[:, 2] if flow.nv else None
+    top = cm.height * (1.0 - compression)
+    local = None if z is None else max(float(z.max()) - top, -float(z.min()), 0.0)
+    return float(_par.maximum(local, flow.comm))
 
 
 def curve_cylinder(flow: LagrangianFlow, r0: float) -> None:
@@ -240,7 +261,8 @@ class SqueezeProblem:
                     A_min=amin, A_max=amax, iterations=its, wall_time=0.0,
                     sigma33_normalized=s33n, linear_iterations=0, factorizations=0,
                     force_full_speed=F_s * (self.motion.speed / w_s),
-                    mean_pressure=F / probes.PA_MM2_TO_N / probes.boundary_area(flow, "top"))
+                    mean_pressure=F / probes.PA_MM2_TO_N / probes.boundary_area(flow, "top"),
+                    plate_overlap=self.overlap(run))
         for key, v in vals.items():
             run.hist[key].append(v)
         run.series["mid"].append(mid)
@@ -248,8 +270,24 @@ class SqueezeProblem:
         if self.mold is not None:
             self.mold.record(run, mid)
 
+    def overlap(self, run: Run) -> float:
+        """:func:`plate_overlap` of state ``run.k``; warns (once, on the root rank) at the first
+        state with one: the flow from there on lacks the plate contact."""
+        c, tol = float(self.c[run.k]), OVERLAP_TOL * self.cm.h0
+        depth = plate_overlap(run.flow, self.cm, c)
+        first = depth > tol and not any(d > tol for d in run.hist["plate_overlap"])
+        if first and _par.is_root(run.flow.comm):
+            warnings.warn(f"the free surface passed through a plate plane by {depth:.3g} mm at "
+                          f"compression {c:.4g} (step {run.k}): the squeeze has no plate contact "
+                          "there, so the force and shape from here on miss the material that "
+                          "would touch and stick (results.json: plate_overlap, "
+                          "info.plate_crossing)", RuntimeWarning, stacklevel=2)  # fmt: skip
+        return depth
+
     def result(self, run: Run) -> FEResult:
         h = {k: np.array(v, dtype=float) for k, v in run.hist.items()}
+        crossed = np.nonzero(h["plate_overlap"] > OVERLAP_TOL * self.cm.h0)[0]
+        run.info["plate_crossing"] = float(h["compression"][crossed[0]]) if len(crossed) else None
         for key in ("iterations", "linear_iterations", "factorizations"):
             h[key] = h[key].astype(int)
         wc = None if self.mold is None else dict(self.mold.first_contact)

@@ -245,6 +245,21 @@ class LevelRuns:
         return "; ".join(self.failed[k] for k in keys if k in self.failed)
 
 
+def crossing_notes(runs: LevelRuns) -> list[str]:
+    """A note per case whose run on some mesh level passed through a plate plane
+    (``info.plate_crossing`` of results.json; the squeeze has no plate contact)."""
+    notes = []
+    for key, levels in runs.results.items():
+        first = [c for r in levels if (c := r.get("info", {}).get("plate_crossing")) is not None]
+        if first:
+            name = "/".join(key) if isinstance(key, tuple) else str(key)
+            notes.append(f"{name}: the free surface passed through a plate from compression "
+                         f"{min(first):.3g} on (on {len(first)} of {len(levels)} mesh levels); "
+                         "the squeeze has no plate contact, so the later states miss the material "
+                         "that would stick to the plate")  # fmt: skip
+    return notes
+
+
 def run_levels(root: Path, cases: dict[Any, FemCase], levels: int) -> LevelRuns:
     """Run every case on its :func:`case_levels` (:class:`LevelRuns`).
 

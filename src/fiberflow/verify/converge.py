@@ -18,6 +18,12 @@ reused.
 Quantities (:data:`QUANTITIES`): ``force_initial`` (the force at the start at full plate speed),
 ``force_final``, ``axis_ratio_final``, ``angle_final``, ``volume_final`` and the series ``force``
 (at every output compression).
+
+Each level's settings (``levels`` of the result and of ``convergence.json``) also carry
+``plate_crossing``: the compression at which that run's free surface passed through a plate plane
+(``None`` if it did not; :func:`fiberflow.fem.squeeze.plate_overlap`). The squeeze has no plate
+contact, so a level that crossed computed the later states without the material that would
+stick to the plate.
 """
 
 from __future__ import annotations
@@ -106,7 +112,8 @@ def _quantities(r: Any) -> dict[str, Any]:
     return {"force_initial": float(r.force_full_speed[0]), "force_final": float(r.force[-1]),
             "axis_ratio_final": float(ab[-1, 0] / ab[-1, 1]),
             "angle_final": float(np.nan_to_num(r.angle[-1])),
-            "volume_final": float(r.volume[-1]), "force": np.asarray(r.force, dtype=float)}
+            "volume_final": float(r.volume[-1]), "force": np.asarray(r.force, dtype=float),
+            "plate_crossing": r.info.get("plate_crossing")}
 
 
 def _mesh_changes(level: dict[str, Any]) -> dict[str, Any]:
@@ -152,6 +159,8 @@ def converge(case: Any, out: str | Path, *, levels: int = 4, ratio: float = 2**0
     mesh = mesh_levels(case, levels, ratio)
     runs = [_run(case, out / f"mesh_{k}", progress, **_mesh_changes(m))
             for k, m in enumerate(mesh)]  # fmt: skip
+    for level, run in zip(mesh, runs, strict=True):
+        level["plate_crossing"] = run["plate_crossing"]
     time = _time_study(case, out, runs[0], mesh[0], time_levels, quantities, progress)
     study = ConvergenceStudy(_estimates([m["h"] for m in mesh][::-1], runs[::-1], quantities),
                              time, mesh)  # fmt: skip
