@@ -11,6 +11,8 @@ bands overlap.
 
     python benchmarks/mesh_families.py --out runs/families                     # all (hours)
     python benchmarks/mesh_families.py --out runs/families --only occ-rim-fine occ-full-rim
+    python benchmarks/mesh_families.py --out runs/newt --only layered-rim occ-full-rim \
+        --model newtonian   # against the axisymmetric reference: benchmarks/axisym_squeeze.py
 
 The coarse families refine by sqrt 2 from maxh 3-12 mm; the graded OCC ones that resolve the
 thickness (``occ-rim-fine``, ``occ-full-rim``) start at maxh 1.06-1.34 mm and refine by 2^(1/3),
@@ -48,22 +50,26 @@ REPORTED = ("force_initial", "force_half", "force_final", "axis_ratio_final", "a
 QUANTITIES = ("force_initial", "force", "force_final", "axis_ratio_final", "angle_final")
 
 
-def case_text(mesh: str) -> str:
-    """``examples/noslip_tensorial.toml`` with its ``[mesh]`` table replaced by ``mesh``."""
+def case_text(mesh: str, model: str = "tensorial") -> str:
+    """``examples/noslip_tensorial.toml`` with its ``[mesh]`` table replaced by ``mesh`` and, for
+    ``model = "newtonian"``, its viscosity model replaced (the orientation is then only carried)."""
     path = Path(__file__).resolve().parents[1] / "examples" / "noslip_tensorial.toml"
     text = path.read_text()
+    if model != "tensorial":
+        text = text.replace('model = "tensorial"', f"model = {model!r}", 1)
+        text = text.replace("\nrs = ", "\n# rs = ", 1)
     head, rest = text.split("[mesh]", 1)
     tail = rest[rest.index("\n[") :]  # the tables after [mesh]
     return f"{head}[mesh]\n{mesh}\n{tail}"
 
 
-def study(name: str, out: Path, levels: int) -> dict:
+def study(name: str, out: Path, levels: int, model: str = "tensorial") -> dict:
     from fiberflow.case import parse_case
     from fiberflow.verify import converge, estimate_convergence
     from fiberflow.verify.converge import ANGLE_ATOL
 
     mesh, _, ratio = FAMILIES[name]
-    s = converge(parse_case(case_text(mesh)), out / name, levels=levels, ratio=ratio,
+    s = converge(parse_case(case_text(mesh, model)), out / name, levels=levels, ratio=ratio,
                  time_levels=0, quantities=QUANTITIES, progress=False)  # fmt: skip
     row = {}
     for q in REPORTED:
@@ -87,11 +93,14 @@ def main() -> None:
     p.add_argument("--out", default="runs/families")
     p.add_argument("--only", nargs="*", choices=list(FAMILIES), default=list(FAMILIES))
     p.add_argument("--levels", type=int, default=None, help="default: each family's own")
+    p.add_argument("--model", choices=("tensorial", "newtonian"), default="tensorial",
+                   help="newtonian: the same meshes and steps with a Newtonian charge (compare "
+                   "with benchmarks/axisym_squeeze.py)")  # fmt: skip
     a = p.parse_args()
     out = Path(a.out)
     rows = {}
     for name in a.only:
-        rows[name] = study(name, out, a.levels or FAMILIES[name][1])
+        rows[name] = study(name, out, a.levels or FAMILIES[name][1], a.model)
         for q, r in rows[name].items():
             vals = " / ".join(f"{v:.6g}" for v in r["values"][::-1])
             est, err, order, ok = r["three"]
