@@ -45,6 +45,8 @@ __all__ = [
     "axisymmetric_force",
     "axisymmetric_mesh",
     "graded_coordinates",
+    "plate_solve",
+    "stokes_space",
 ]
 
 BCS = ("slip", "noslip")
