@@ -225,6 +225,8 @@ def test_crossing_notes_name_the_cases_that_passed_a_plate():
                                                    {"info": {"plate_crossing": 0.13}}],
                               ("tensorial", "noslip"): [{"info": {}}]},
                      h={}, failed={}, errors=[])  # fmt: skip
-    notes = crossing_notes(runs)
-    assert len(notes) == 1
-    assert notes[0].startswith("iiso/noslip:") and "0.13" in notes[0] and "1 of 2" in notes[0]
+    notes = crossing_notes(runs, noslip=True)
+    assert len(notes) == 2 and "no contact" in notes[0]  # no-slip cases: the model's caveat
+    assert notes[1].startswith("iiso/noslip:") and "0.13" in notes[1] and "1 of 2" in notes[1]
+    slip = LevelRuns(results={("iiso", "slip"): [{"info": {}}]}, h={}, failed={}, errors=[])
+    assert crossing_notes(slip, noslip=False) == []

@@ -71,7 +71,7 @@ def contour_study(out: Path, quick: bool, bc: str, fig: str) -> StudyResult:
         f"{100 * c.compression:.0f} % compression"
         for m, c in cases.items()
     ] + [level_note(cases, quick)] + [f"Not converged: {f}" for f in runs.details.values()]
-    notes += _fem.crossing_notes(runs)
+    notes += _fem.crossing_notes(runs, bc == "noslip")
     if not res:
         return StudyResult(notes=notes, errors=errors)
     data = [_csv(res, Path(out) / f"{fig}_semi_axes.csv")]

@@ -245,10 +245,17 @@ class LevelRuns:
         return "; ".join(self.failed[k] for k in keys if k in self.failed)
 
 
-def crossing_notes(runs: LevelRuns) -> list[str]:
-    """A note per case whose run on some mesh level passed through a plate plane
-    (``info.plate_crossing`` of results.json; the squeeze has no plate contact)."""
-    notes = []
+#: What the no-slip FE claims leave out (docs/numerics.md section 9, the axisymmetric reference).
+NO_PLATE_CONTACT = ("no-slip plates: the squeeze has no contact between the free surface and the "
+                    "plates; in the axisymmetric Newtonian reference sticking contact raises the "
+                    "force by 1.2 % at 7 % and 7.5-8.8 % at 14 % compression, and the midplane "
+                    "radius at 14 % by 0.3 % (docs/numerics.md, section 9)")  # fmt: skip
+
+
+def crossing_notes(runs: LevelRuns, noslip: bool) -> list[str]:
+    """:data:`NO_PLATE_CONTACT` for runs with ``noslip`` plates, then a note per case whose run
+    on some mesh level passed through a plate plane (``info.plate_crossing`` of results.json)."""
+    notes = [NO_PLATE_CONTACT] if noslip and runs.results else []
     for key, levels in runs.results.items():
         first = [c for r in levels if (c := r.get("info", {}).get("plate_crossing")) is not None]
         if first:
