@@ -47,8 +47,8 @@ def test_initial_state_is_the_axisymmetric_force(noslip):
 
 def test_noslip_free_surface_passes_through_the_plate_without_contact(noslip):
     # the free surface next to the no-slip rim rolls over: without contact it crosses the plate
-    # plane (measured: -0.156 mm at 14 % on this mesh, from 7 % on), the documented defect of
-    # a squeeze without plate contact; incompressible flow keeps the volume (measured 7e-7)
+    # plane (measured: -0.045 mm at 7 % and -0.156 mm at 14 % on this mesh), the documented
+    # defect of a squeeze without plate contact; incompressible flow keeps the volume (7e-7)
     r = noslip[False]
     assert r.fold_gap[-1] < -0.05
     assert np.all(r.contact_radius == R)
