@@ -38,7 +38,7 @@ def run(out: Path, quick: bool) -> StudyResult:
     res, errors = {key: lv[0] for key, lv in runs.results.items()}, runs.errors
     notes = [level_note({k: c for k, c in cases.items() if k[1] == bc}, quick) for bc in BCS]
     notes += [f"Not converged: {f}" for f in runs.details.values()]
-    notes += _fem.crossing_notes(runs, noslip="noslip" in BCS)
+    notes += _fem.crossing_notes(runs, noslip=any(bc == "noslip" for _, bc in runs.results))
     if not res:
         return StudyResult(errors=errors, notes=notes)
     rows = [

@@ -168,17 +168,23 @@ def axisymmetric_force(
     observed order is 1.2 on uniform meshes (the rim-corner singularity), 2.4 with grading 2 and
     3.1-3.4 with grading 3. Slip plates: exact for any mesh (module docstring).
     """
-    if bc not in BCS:
-        raise ValueError(f"bc must be 'slip' or 'noslip', got {bc!r}")
-    for name, val in (("R", R), ("h", h), ("eta", eta), ("V", V)):
-        if not (np.isfinite(val) and val > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {val!r}")
+    check_inputs(bc, R=R, h=h, eta=eta, V=V)
     maxh = h / 32.0 if maxh is None else float(maxh)
     mesh, corner = axisymmetric_mesh(R, h / 2.0, maxh, grading, zone)
     X = stokes_space(mesh, bc)
     up, force = plate_solve(X, eta, V)
     mid = _midplane_force(mesh, up, eta)
     return AxisymmetricResult(force, float(mid), maxh, corner, float(grading), X.ndof, mesh.ne)
+
+
+def check_inputs(bc: str, **values: float) -> None:
+    """Refuse (``ValueError``) a plate condition other than :data:`BCS` or a value that is not
+    positive and finite."""
+    if bc not in BCS:
+        raise ValueError(f"bc must be 'slip' or 'noslip', got {bc!r}")
+    for name, val in values.items():
+        if not (np.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be a positive finite number, got {val!r}")
 
 
 def stokes_space(mesh, bc: str):

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .axisym import BCS, axisymmetric_mesh, plate_solve, stokes_space
+from .axisym import axisymmetric_mesh, check_inputs, plate_solve, stokes_space
 
 __all__ = ["AxisymmetricSqueeze", "axisymmetric_squeeze"]
 
@@ -153,14 +153,10 @@ def axisymmetric_squeeze(R: float, h0: float, eta: float, V: float, compression:
 
     ``contact`` (``bc = "noslip"`` only): free-surface vertices that reach the top plate stick
     to it (module docstring); without it the rolling free surface passes through the plate."""
-    if bc not in BCS:
-        raise ValueError(f"bc must be 'slip' or 'noslip', got {bc!r}")
+    check_inputs(bc, R=R, h0=h0, eta=eta, V=V)
     if contact and bc != "noslip":
         raise ValueError("contact sticks the free surface to no-slip plates: it needs "
                          f"bc = 'noslip', got {bc!r}")  # fmt: skip
-    for name, val in (("R", R), ("h0", h0), ("eta", eta), ("V", V)):
-        if not (np.isfinite(val) and val > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {val!r}")
     if not 0.0 < compression < 1.0:
         raise ValueError(f"compression must lie in (0, 1), got {compression!r}")
     for name, val in (("n_steps", n_steps), ("substeps", substeps)):
