@@ -21,6 +21,20 @@ def test_estimate_matches_a_real_mesh():
     assert est.dofs == pytest.approx(r.info["ndof"], rel=0.2)
 
 
+@pytest.mark.parametrize(("maxh", "rim", "layers"), [(6.0, 0.75, 2), (3.0, 1.0, 2)])
+def test_estimate_counts_the_rim_grading(maxh, rim, layers):
+    """A layered mesh graded toward the rim (``rim_maxh``): its Taylor-Hood DOFs ``3 (nv +
+    nedges) + nv`` within 15 % of the estimate (the band fit's 10 % plus netgen's scatter); the
+    uniform estimate missed them by 4x at ``rim_maxh = maxh / 8``."""
+    from fiberflow.fem.mesh import cylinder_mesh
+
+    kw = Case.from_kwargs("squeeze", bc="noslip", maxh=maxh, rim_maxh=rim, layers=layers,
+                          progress=False).simulate_kwargs()  # fmt: skip
+    m = cylinder_mesh(maxh=maxh, layers=layers, rim_maxh=rim).mesh
+    assert estimate_size(kw, maxh, None).dofs == pytest.approx(3 * (m.nv + m.nedge) + m.nv,
+                                                               rel=0.15)  # fmt: skip
+
+
 def test_huge_mesh_is_refused_before_meshing():
     with pytest.raises(ValueError, match=r"GiB are available.*--force"):
         simulate(paper_A0(), maxh=0.01, layers=3, progress=False)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from .charge import Outline
 
-__all__ = ["SizeEstimate", "available_memory", "check_size", "estimate_size"]
+__all__ = ["SizeEstimate", "available_memory", "check_size", "estimate_size", "rim_cells"]
 
 
 @dataclass(frozen=True)
@@ -18,9 +18,13 @@ class SizeEstimate:
 
     Layered meshes of split prisms have about ``7 V / (maxh^2 dz)`` tetrahedra and
     ``35 V / (maxh^2 dz)`` Taylor-Hood DOFs (``V`` the meshed volume, ``dz`` the layer thickness;
-    fitted to meshes of 2k-80k DOFs to 10 %). Memory: the direct solver (UMFPACK) measured 1.22
-    GiB at 62.7k DOFs growing as ``n^1.4`` (15.7 GiB at 374k); the iterative solver 17 kB per DOF
-    (sparse Cholesky factor; PARDISO less). Both as measured on this project's machines.
+    fitted to meshes of 2k-80k DOFs to 10 %). A layered mesh with ``rim_maxh`` has, per layer,
+    ``1.3 * 2 pi r0 int (1/h(d)^2 - 1/maxh^2) dd`` more cells, the size ``h = rim_maxh + g d``
+    growing with the distance ``d`` from the rim at netgen's grading ``g`` (0.5) up to ``maxh``
+    (the 1.3 fitted to rim sizes of 1/16 to 1/3 of ``maxh``, to 10 %). Memory: the direct solver
+    (UMFPACK) measured 1.22 GiB at 62.7k DOFs growing as ``n^1.4`` (15.7 GiB at 374k); the
+    iterative solver 17 kB per DOF (sparse Cholesky factor; PARDISO less). Both as measured on
+    this project's machines.
     """
 
     elements: int
@@ -39,10 +43,22 @@ def estimate_size(kw: dict, maxh: float, charge: Outline | None) -> SizeEstimate
     layers = kw["layers"] or max(2, math.ceil(height / (maxh / 2.0)))
     dz = maxh if kw["mesh_kind"] == "occ" else height / layers
     cells = area * height / (maxh**2 * dz)
+    rim = kw.get("rim_maxh")
+    if rim is not None and charge is None and kw["mesh_kind"] != "occ":
+        cells += rim_cells(kw["r0"], maxh, rim) * height / dz
     dofs = 35.0 * cells
     direct = kw["solver"] == "direct" or (kw["solver"] == "auto" and dofs <= 120_000)
     mem = 1.22 * 2**30 * (dofs / 62_700) ** 1.4 if direct else 17e3 * dofs
     return SizeEstimate(int(7 * cells), int(dofs), mem)
+
+
+def rim_cells(r0: float, maxh: float, rim_maxh: float) -> float:
+    """In-plane cells that grading the disk of radius ``r0`` from ``rim_maxh`` on its rim to
+    ``maxh`` inside adds to the ``pi r0^2 / maxh^2`` of a uniform one (:class:`SizeEstimate`)."""
+    from .mesh import RIM_GRADING as g
+
+    band = (1.0 / rim_maxh - 1.0 / maxh) / g - (maxh - rim_maxh) / (g * maxh**2)
+    return 1.3 * 2.0 * math.pi * r0 * band
 
 
 def available_memory() -> float:
