@@ -12,10 +12,12 @@ The paper's cylinder (R = 30 mm, h0 = 6 mm) with a Newtonian charge (eta = 1e5 P
 2. with sticking contact (``contact=True``) on the same meshes: how much the missing plate
    contact changes the force;
 3. with ``--families DIR`` (the output of ``benchmarks/mesh_families.py --model newtonian``): the
-   3D force of every family level against the estimate of 1.
+   3D force of every family level against the estimate of 1, or, for runs with
+   ``--plate-contact``, against the finest run of 2.
 
 ``PYTHONPATH=src OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/axisym_squeeze.py
-[--families runs/newt]`` (about 40 min on one core; ``--quick`` drops the finest mesh).
+[--families runs/newt]`` (about 40 min on one core; ``--quick`` drops the finest mesh,
+``--divisions 16 32 64 128`` adds one).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -66,24 +69,30 @@ def estimate(runs: list) -> dict[int, tuple[float, float, float]]:
     return out
 
 
-def families(folder: Path, ref: dict[int, tuple[float, float, float]]) -> None:
+def families(folder: Path, ref: dict[int, tuple[float, float, float]], stuck: Any) -> None:
+    """Each 3D run's force against the 2D estimate without contact, or, for a run with
+    ``plate_contact``, against the finest 2D run with contact ``stuck``."""
     for fam in sorted(p for p in folder.iterdir() if p.is_dir()):
         for run in sorted(fam.glob("mesh_*/results.json")):
             d = json.loads(run.read_text())
             F = d["force_full_speed"]
             if len(F) <= max(REPORTED):
                 continue
-            dev = " ".join(f"{F[k] / ref[k][0] - 1:+.2%}" for k in REPORTED)
+            contact = "contact_force" in d
+            base = [stuck.force[k] if contact else ref[k][0] for k in REPORTED]
+            dev = " ".join(f"{F[k] / b - 1:+.2%}" for k, b in zip(REPORTED, base, strict=True))
             print(f"  {fam.name:14s} {run.parent.name}  DOFs {d['info'].get('ndof', 0):7d}  "
-                  f"against 2D: {dev}")
+                  f"against 2D{' with contact' if contact else ''}: {dev}")
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--families", type=Path, default=None)
     p.add_argument("--quick", action="store_true", help="meshes h0/16 and h0/32 only")
+    p.add_argument("--divisions", type=int, nargs="+", default=None,
+                   help="the meshes h0/n (default 16 32 64; 128 takes 30-60 min more)")
     a = p.parse_args()
-    divisions = (16, 32) if a.quick else (16, 32, 64)
+    divisions = tuple(a.divisions or ((16, 32) if a.quick else (16, 32, 64)))
     print(f"R = {R} mm, h0 = {H0} mm, eta = {ETA:g} Pa s, V = {V} mm/s, no-slip, to {C:.0%}; "
           f"force (N) at {', '.join(f'{k} %' for k in REPORTED)}")
     print("1. without plate contact (the 3D engine's model)")
@@ -95,8 +104,9 @@ def main() -> None:
     print("  contact over no contact, finest mesh: " + " ".join(
         f"{finest['stuck'].force[k] / finest['free'].force[k] - 1:+.2%}" for k in REPORTED))
     if a.families is not None and ref is not None:
-        print(f"3. the 3D families in {a.families} (force_full_speed) against the estimate of 1.")
-        families(a.families, ref)
+        print(f"3. the 3D families in {a.families} (force_full_speed) against the estimate of 1. "
+              "(with contact: the finest run of 2.)")
+        families(a.families, ref, finest["stuck"])
 
 
 if __name__ == "__main__":

@@ -13,6 +13,8 @@ bands overlap.
     python benchmarks/mesh_families.py --out runs/families --only occ-rim-fine occ-full-rim
     python benchmarks/mesh_families.py --out runs/newt --only layered-rim occ-full-rim \
         --model newtonian   # against the axisymmetric reference: benchmarks/axisym_squeeze.py
+    python benchmarks/mesh_families.py --out runs/newt-contact --only layered-rim \
+        --model newtonian --plate-contact   # with sticking plate contact
 
 The coarse families refine by sqrt 2 from maxh 3-12 mm; the graded OCC ones that resolve the
 thickness (``occ-rim-fine``, ``occ-full-rim``) start at maxh 1.06-1.34 mm and refine by 2^(1/3),
@@ -50,27 +52,33 @@ REPORTED = ("force_initial", "force_half", "force_final", "axis_ratio_final", "a
 QUANTITIES = ("force_initial", "force", "force_final", "axis_ratio_final", "angle_final")
 
 
-def case_text(mesh: str, model: str = "tensorial") -> str:
-    """``examples/noslip_tensorial.toml`` with its ``[mesh]`` table replaced by ``mesh`` and, for
-    ``model = "newtonian"``, its viscosity model replaced (the orientation is then only carried)."""
+def case_text(mesh: str, model: str = "tensorial", contact: bool = False) -> str:
+    """``examples/noslip_tensorial.toml`` with its ``[mesh]`` table replaced by ``mesh``; for
+    ``model = "newtonian"`` its viscosity model replaced (the orientation is then only carried);
+    with ``contact`` the plates' sticking contact on (``plate_contact = true``)."""
     path = Path(__file__).resolve().parents[1] / "examples" / "noslip_tensorial.toml"
     text = path.read_text()
     if model != "tensorial":
         text = text.replace('model = "tensorial"', f"model = {model!r}", 1)
         text = text.replace("\nrs = ", "\n# rs = ", 1)
+    if contact:
+        text = text.replace('[process]\nbc = "noslip"', '[process]\nbc = "noslip"\n'
+                            "plate_contact = true", 1)  # fmt: skip
     head, rest = text.split("[mesh]", 1)
     tail = rest[rest.index("\n[") :]  # the tables after [mesh]
     return f"{head}[mesh]\n{mesh}\n{tail}"
 
 
-def study(name: str, out: Path, levels: int, model: str = "tensorial") -> dict:
+def study(name: str, out: Path, levels: int, model: str = "tensorial",
+          contact: bool = False) -> dict:  # fmt: skip
     from fiberflow.case import parse_case
     from fiberflow.verify import converge, estimate_convergence
     from fiberflow.verify.converge import ANGLE_ATOL
 
     mesh, _, ratio = FAMILIES[name]
-    s = converge(parse_case(case_text(mesh, model)), out / name, levels=levels, ratio=ratio,
-                 time_levels=0, quantities=QUANTITIES, progress=False)  # fmt: skip
+    case = parse_case(case_text(mesh, model, contact))
+    s = converge(case, out / name, levels=levels, ratio=ratio, time_levels=0,
+                 quantities=QUANTITIES, progress=False)  # fmt: skip
     row = {}
     for q in REPORTED:
         if q == "force_half":  # the force series at the middle state
@@ -96,11 +104,13 @@ def main() -> None:
     p.add_argument("--model", choices=("tensorial", "newtonian"), default="tensorial",
                    help="newtonian: the same meshes and steps with a Newtonian charge (compare "
                    "with benchmarks/axisym_squeeze.py)")  # fmt: skip
+    p.add_argument("--plate-contact", action="store_true",
+                   help="the plates' sticking contact on (plate_contact = true)")
     a = p.parse_args()
     out = Path(a.out)
     rows = {}
     for name in a.only:
-        rows[name] = study(name, out, a.levels or FAMILIES[name][1], a.model)
+        rows[name] = study(name, out, a.levels or FAMILIES[name][1], a.model, a.plate_contact)
         for q, r in rows[name].items():
             vals = " / ".join(f"{v:.6g}" for v in r["values"][::-1])
             est, err, order, ok = r["three"]

@@ -765,6 +765,10 @@ class Boundaries:
         None, "Navier friction coefficient of the bottom plate, if it differs", number(0),
         CYLINDER, toml="process.friction_bottom", unit="Pa s/mm",
         auto="the top plate's")  # fmt: skip
+    plate_contact: bool = param(
+        False, "free-surface vertices that reach a no-slip plate stick to it (bc = noslip; "
+        "without it the free surface rolling over next to the rim passes through the plate)",
+        boolean, ("squeeze",), toml="process.plate_contact")  # fmt: skip
     friction: float = param(1e-6, "tangential penalty of the slip plates that removes their "
                             "rigid in-plane modes, in units of eta / height", number(0),
                             CYLINDER, toml="solver.slip_regularization")  # fmt: skip

@@ -451,12 +451,24 @@ def _print_squeeze(con: Any, res: Any, out: Path) -> None:
                          for w, c in res.wall_contact.items())  # fmt: skip
         con.print(f"cavity filled to {res.fill_fraction[-1]:.4f}; first wall contact "
                   f"(compression): {hits}")  # fmt: skip
+    if getattr(res, "contact_force", None) is not None:  # plate_contact
+        con.print(_contact_line(res))
     ckpt, _ = _checkpoint(out)
     fig = _plot_outlines(res, out / "outline.png")
     con.print(
         f"wrote {out / 'results.json'}, {out / 'vtk'} (ParaView: open squeeze.pvd), {ckpt}, "
         f"{out / 'orientation.csv'}, {fig}"
     )
+
+
+def _contact_line(res: Any) -> str:
+    """The plate contact's summary: first stuck vertex, the stuck surface's share at the end."""
+    first = res.info.get("plate_contact")
+    when = "nothing stuck" if first is None else f"first stuck vertex at compression {first:.4f}"
+    F, Fc = res.force[-1], res.contact_force[-1]
+    share = f" ({Fc / F:.2%} of the force)" if F else ""
+    return (f"plate contact: {when}; at the end the stuck free surface "
+            f"({res.contact_area[-1]:.4g} mm^2) carries {Fc:.4g} N{share}")  # fmt: skip
 
 
 def _plot_outlines(res: Any, path: Path) -> Path:

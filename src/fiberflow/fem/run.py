@@ -150,6 +150,7 @@ class Run:
                   "step": np.array(self.k)}  # fmt: skip
         arrays |= self.stepper.state() | self.control.state() | self.predictor.state()
         arrays["corrections"] = self.corrections
+        arrays |= self.extra_state()
         if self.D_guess is not None:
             arrays["D_guess"] = self.D_guess
         if self.flow.comm is not None:  # this rank's piece: resume checks it is the same one
@@ -179,6 +180,7 @@ class Run:
         self.control.restore(arrays)
         self.predictor.restore(arrays)
         self.corrections = arrays.get("corrections", np.zeros(2)).copy()
+        self.restore_extra(arrays)
         if "up" in arrays:  # the solver state the next step starts from (bit-identical resume)
             self.flow.S.up.vec.FV().NumPy()[:] = arrays["up"]
             self.stretch = float(arrays["stretch"])
@@ -190,6 +192,13 @@ class Run:
             self.series[key] = [arrays[f"o_{key}_{i}"] for i in range(n_rec)
                                 if f"o_{key}_{i}" in arrays]  # fmt: skip
         self.info["resumed_at_step"] = self.k
+
+    def extra_state(self) -> dict[str, Array]:
+        """Arrays of a subclass's own state for the checkpoint (none here)."""
+        return {}
+
+    def restore_extra(self, arrays: dict[str, Array]) -> None:
+        """Restore :meth:`extra_state` from a checkpoint's ``arrays`` (nothing here)."""
 
     def _check_piece(self, arrays: dict[str, Array]) -> None:
         """Refuse (on every rank) a per-rank checkpoint of another mesh partition, or per-rank

@@ -3,7 +3,8 @@
 A configuration of the Lagrangian engine (:mod:`fiberflow.fem.flow`, :mod:`fiberflow.fem.run`):
 the cylinder mesh (:mod:`fiberflow.fem.mesh`), a top plate moving down and a bottom plate (or the
 midplane of the symmetric half) at rest, the lateral surface free; one quasi-static Stokes solve
-per step replaces the paper's Abaqus/Explicit run (no mass scaling, no contact).
+per step replaces the paper's Abaqus/Explicit run (no mass scaling; contact of the free surface
+with the plates only where asked for: ``plate_contact``, :mod:`fiberflow.fem.plate_contact`).
 
 Boundary conditions (Fig. 3): the top plate moves down with a smooth-step speed (Abaqus smooth
 step ``xi^3 (10 - 15 xi + 6 xi^2)`` over the first ``ramp`` fraction of the run, constant
@@ -51,6 +52,7 @@ from .meshfile import FileCharge
 from .mold import CavityRun, WallContact, cavity_from, cavity_of, charge_points, check_inside
 from .motion import PlateMotion, smooth_step, total_time
 from .nonlinear import NonlinearIteration
+from .plate_contact import PlateContact, PlateContactRun
 from .run import Run, checkpoint_name, resume_found
 from .size import check_size
 from .smoothing import flow_rate_filter
@@ -92,7 +94,11 @@ class FEResult:
     exact for laws homogeneous of degree one in ``D``; during the smooth-step start ``force`` is
     smaller), ``mean_pressure`` (Pa: the force over the charge's contact area with the top plate),
     ``info``; with a mold (:mod:`fiberflow.fem.mold`) ``fill_fraction`` (n,) and
-    ``wall_contact`` (wall name -> compression at first contact, or ``None``). A finished run
+    ``wall_contact`` (wall name -> compression at first contact, or ``None``); with
+    ``plate_contact`` (:mod:`fiberflow.fem.plate_contact`) ``contact_force`` (N, the share of
+    ``force`` that the free surface stuck to the top plate carries) and ``contact_area`` (mm^2,
+    that stuck surface), and ``info["plate_contact"]`` (compression at the first stuck vertex,
+    or ``None``). A finished run
     with an output folder also writes
     ``orientation.csv``, the final orientation per element (:meth:`Run.write_orientation`).
     """
@@ -122,6 +128,8 @@ class FEResult:
     outline_top: list[Array] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
     fill_fraction: Array | None = None  # with a mold: midplane area over cavity area
+    contact_force: Array | None = None  # with plate_contact: the stuck free surface's share (N)
+    contact_area: Array | None = None  # with plate_contact: stuck free surface on the top (mm^2)
     wall_contact: dict[str, float | None] | None = None  # with a mold: compression at contact
 
     @property
@@ -213,6 +221,7 @@ class SqueezeProblem:
         self.speed_floor = 1e-3 * motion.speed
         self._side: NDArray[np.int64] | None = None  # free-surface triangles, for slices
         self.mold: WallContact | None = None  # the cavity's contact, when a mold is given
+        self.contact: PlateContact | None = None  # the plates' sticking contact, when on
 
     def speed(self, s: float) -> tuple[float, float]:
         """The plate speed at displacement ``s``; solved at no less than 1e-3 of the final
@@ -243,6 +252,11 @@ class SqueezeProblem:
     def record(self, run: Run, w: float, w_s: float, its: int, D: Array) -> None:
         flow, k, cm = run.flow, run.k, self.cm
         F_s = probes.plate_force(flow, "top")
+        if self.contact is not None:
+            F_c = self.contact.force()
+            F_s += F_c
+            run.hist["contact_force"].append(F_c * (w / w_s))
+            run.hist["contact_area"].append(self.contact.area())
         F = F_s * (w / w_s)  # exact for stresses homogeneous of degree one in D
         vol = flow.element_volumes()
         mean, amin, amax = probes.orientation_stats(run.A, vol, flow.comm)
@@ -281,7 +295,8 @@ class SqueezeProblem:
                           f"compression {c:.4g} (step {run.k}): the squeeze has no plate contact "
                           "there, so the force and shape from here on miss the material that "
                           "would touch and stick (results.json: plate_overlap, "
-                          "info.plate_crossing)", RuntimeWarning, stacklevel=2)  # fmt: skip
+                          "info.plate_crossing; plate_contact = true sticks it)", RuntimeWarning,
+                          stacklevel=2)  # fmt: skip
         return depth
 
     def result(self, run: Run) -> FEResult:
@@ -291,6 +306,8 @@ class SqueezeProblem:
         for key in ("iterations", "linear_iterations", "factorizations"):
             h[key] = h[key].astype(int)
         wc = None if self.mold is None else dict(self.mold.first_contact)
+        if self.contact is not None:
+            run.info["plate_contact"] = self.contact.first
         return FEResult(**h, outline_mid=list(run.series["mid"]),
                         outline_top=list(run.series["top"]), info=run.info,
                         wall_contact=wc)  # fmt: skip
@@ -304,6 +321,8 @@ class SqueezeProblem:
         if self.mold is not None:
             d["fill_fraction"] = r.fill_fraction
             d |= self.mold.results()
+        if self.contact is not None:
+            d["contact_force"], d["contact_area"] = r.contact_force, r.contact_area
         return d
 
     def progress(self, run: Run) -> str:
@@ -457,6 +476,7 @@ def run(case: Case, *, mesh: CylinderMesh | None = None, fe_factory: Callable | 
     cavity = cavity_from(mold) if mold is not None else cavity_of(case)
     if cavity is not None:
         check_inside(cavity, charge_points(charge, kw["r0"]))
+    check_contact(kw, cavity)
     bc, h0, compression = kw["bc"], kw["h0"], kw["compression"]
     vm = model_object(kw["model"], kw["eta"], kw["beta"])
     A0 = check_orientation(np.asarray(kw["A0"], dtype=float), name="A0")
@@ -477,12 +497,9 @@ def run(case: Case, *, mesh: CylinderMesh | None = None, fe_factory: Callable | 
     problem = SqueezeProblem(cm, motion, np.linspace(0.0, compression, n_steps + 1), meta,
                              flow.eta_ref, kw["min_jacobian"])  # fmt: skip
     A_el = initial_orientation(flow, cm, A0, kw, orientation_field)
-    extra: dict[str, Any] = {}
-    if cavity is not None:
-        problem.mold = WallContact(cavity, flow, cm, fill_tol=kw["mold_fill_tol"])
-        extra = {"contact": problem.mold}
-    r = (CavityRun if cavity is not None else Run)(
-            flow, problem, A_el, hist_keys=HISTORY_KEYS + (("fill_fraction",) if extra else ()),
+    run_class, extra, keys = _contact(kw, cavity, problem, flow, cm)
+    r = run_class(
+            flow, problem, A_el, hist_keys=HISTORY_KEYS + keys,
             series_keys=("mid", "top"),
             D_guess=np.broadcast_to(EQUIBIAXIAL, (flow.ne, 3, 3)).copy(), out=kw["out"],
             vtk_every=kw["vtk_every"], progress=kw["progress"],
@@ -498,6 +515,32 @@ def run(case: Case, *, mesh: CylinderMesh | None = None, fe_factory: Callable | 
         r.load()
     r.info["setup_seconds"] = time.perf_counter() - t_setup
     return r.execute()
+
+
+def check_contact(kw: dict, cavity: Any) -> None:
+    """Refuse ``plate_contact`` where it does not apply (before meshing)."""
+    if not kw["plate_contact"]:
+        return
+    if kw["bc"] != "noslip":
+        raise ValueError("plate_contact sticks the free surface to no-slip plates: it needs "
+                         f"bc = 'noslip', got {kw['bc']!r}")  # fmt: skip
+    if cavity is not None:
+        raise ValueError("plate_contact and a mold cannot be combined yet: the mold's wall "
+                         "contact has its own run loop")  # fmt: skip
+
+
+def _contact(kw: dict, cavity: Any, problem: SqueezeProblem, flow: LagrangianFlow,
+             cm: CylinderMesh) -> tuple[type[Run], dict[str, Any], tuple[str, ...]]:  # fmt: skip
+    """The run class, its contact keyword and the extra history keys: the mold's wall contact
+    or the plates' sticking contact (``plate_contact``), or neither."""
+    if kw["plate_contact"]:
+        problem.contact = PlateContact(flow, cm)
+        return PlateContactRun, {"plate_contact": problem.contact}, ("contact_force",
+                                                                      "contact_area")
+    if cavity is not None:
+        problem.mold = WallContact(cavity, flow, cm, fill_tol=kw["mold_fill_tol"])
+        return CavityRun, {"contact": problem.mold}, ("fill_fraction",)
+    return Run, {}, ()
 
 
 def initial_orientation(flow: LagrangianFlow, cm: CylinderMesh, A0: Array, kw: dict,
@@ -581,7 +624,7 @@ def _meta(kw: dict, vm: Any, cm: CylinderMesh, flow: LagrangianFlow, n_steps: in
     """The run's parameters as written to ``results.json`` and checked on resume."""
     names = ("xi", "Ci", "h0", "r0", "bc", "symmetric", "compression", "plate_speed", "ramp",
              "graddiv", "friction", "orientation_model", "integrator", "plate_friction",
-             "plate_friction_bottom", "iiso_length")  # fmt: skip
+             "plate_friction_bottom", "iiso_length", "plate_contact")  # fmt: skip
     meta = {"A0": kw["A0"], "model": type(vm).__name__, "eta": str(vm.eta),
             "beta": getattr(vm, "beta", None), "closure": closure_name(kw["closure"]),
             "maxh": cm.maxh, "layers": cm.layers, "mesh_kind": cm.kind, "n_steps": n_steps,

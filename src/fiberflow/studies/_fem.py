@@ -249,7 +249,8 @@ class LevelRuns:
 NO_PLATE_CONTACT = ("no-slip plates: the squeeze has no contact between the free surface and the "
                     "plates; in the axisymmetric Newtonian reference sticking contact raises the "
                     "force by 1.2 % at 7 % and 7.5-8.8 % at 14 % compression, and the midplane "
-                    "radius at 14 % by 0.3 % (docs/numerics.md, section 9)")  # fmt: skip
+                    "radius at 14 % by 0.3 % (docs/numerics.md, section 9; the case key "
+                    "plate_contact = true adds it)")  # fmt: skip
 
 
 def crossing_notes(runs: LevelRuns, noslip: bool) -> list[str]:
