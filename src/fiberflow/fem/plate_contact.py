@@ -6,8 +6,8 @@ real material touches and sticks. With this contact a free-surface (``side``) ve
 a plate during a step is put where its straight path in the step met the plate (its height is the
 plate's at the step's end) and from then on moves with the plate: the no-slip condition extended
 over the contact. The same rule as the axisymmetric reference's ``contact``
-(:func:`fiberflow.verify.axisymmetric_squeeze`), which it is validated against; contact stays
-closed once made (no release).
+(:func:`fiberflow.verify.axisymmetric_squeeze`), which the Newtonian 3D runs are compared with
+(docs/numerics.md §9); contact stays closed once made (no release).
 
 The stuck nodes get the plate's whole velocity ``w`` by a penalty (as the mold walls'
 :class:`~fiberflow.fem.mold.WallContact`, Wriggers 2006, *Computational Contact Mechanics*)
@@ -17,8 +17,9 @@ The stuck nodes get the plate's whole velocity ``w`` by a penalty (as the mold w
 integrated with the rule at the six P2 nodes of each face, so that ``chi`` acts node by node: 1
 at stuck vertices, at the plate's own vertices and at the midpoints of edges between two such
 vertices, 0 elsewhere. After each step the stuck vertices are put back exactly where they stick
-(the penalty misses ``w`` by ~1e-6 of the flow's velocities) and the edges between them straight
-on the plate.
+(the penalty misses ``w`` by the traction it carries over ``kappa``, a small fraction of the
+plate speed: 3e-4 in the test's heavily loaded ring) and the edges between them straight on the
+plate.
 
 Force: the plate's force is the reaction on its Dirichlet dofs (:func:`probes.plate_force`) plus
 the contact's share, the penalty traction tested with the stuck vertices' hat functions (their
@@ -194,7 +195,7 @@ class PlateContact:
         """The contact's share of the top plate's force (N, at the last solve's speed): the
         penalty traction ``kappa chi (u - w) . e_z`` tested with the hat functions of the
         vertices stuck to it (module docstring)."""
-        from ngsolve import H1, IfPos, LinearForm
+        from ngsolve import IfPos, LinearForm
 
         from .probes import PA_MM2_TO_N
 
@@ -202,7 +203,7 @@ class PlateContact:
         if not len(mine):
             return 0.0
         u = self.flow.S.up.components[0]
-        q = H1(self.flow.mesh, order=1).TestFunction()
+        q = self.chi[0].space.TestFunction()  # P1: the hat functions
         k = self.kappa * IfPos(self.chi[0] - 0.75, 1.0, 0.0)
         f = LinearForm(k * (u[2] - self.speed[0]) * q * self._rule()).Assemble()
         return float(np.sum(f.vec.FV().NumPy()[mine])) * PA_MM2_TO_N
