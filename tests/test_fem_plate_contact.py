@@ -226,3 +226,15 @@ def test_cli_refuses_contact_on_slip_plates_and_summarizes(tmp_path, capsys):
                                   "(2.52% of the force)")  # fmt: skip
     res.info["plate_contact"] = None
     assert _contact_line(res).startswith("plate contact: nothing stuck;")
+
+
+def test_resume_refuses_a_checkpoint_without_the_contact(tmp_path, contact):
+    """A run without contact resumed with it is refused (its parameters differ), and a
+    checkpoint that lacks the contact state (an older version's) is refused by name."""
+    run = dict(model="newtonian", bc="noslip", compression=0.02, maxh=15.0, layers=2, n_steps=1,
+               progress=False, out=tmp_path)  # fmt: skip
+    simulate(np.eye(3) / 3, **run)
+    with pytest.raises(ValueError, match="other parameters.*plate_contact"):
+        simulate(np.eye(3) / 3, plate_contact=True, resume=True, **run)
+    with pytest.raises(ValueError, match="without plate_contact"):
+        contact.restore({"step": np.array(1)})

@@ -229,6 +229,9 @@ class PlateContact:
 
     def restore(self, arrays: dict[str, Array]) -> None:
         """Continue from a checkpoint's :meth:`state`."""
+        if "contact_stuck" not in arrays:
+            raise ValueError("the checkpoint is of a run without plate_contact: start afresh "
+                             "(resume = false) or resume without plate_contact")  # fmt: skip
         self.stuck = arrays["contact_stuck"].astype(np.int64).copy()
         self.xy_stuck = arrays["contact_xy"].copy()
         first = float(arrays["contact_first"])
