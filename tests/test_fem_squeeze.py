@@ -118,13 +118,15 @@ def test_plate_overlap_measures_how_far_vertices_pass_the_plates():
     # compression c lies at h (1 - c), the bottom plate (or midplane) at 0; exact arithmetic
     from types import SimpleNamespace
 
+    from fiberflow.fem.mesh import CylinderMesh
     from fiberflow.fem.squeeze import plate_overlap
 
     def flow(z):
         xyz = np.column_stack([np.zeros(len(z)), np.zeros(len(z)), z])
         return SimpleNamespace(nv=len(z), comm=None, vertex_positions=lambda idx: xyz[idx])
 
-    cm = SimpleNamespace(height=3.0)
+    cm = CylinderMesh(None, h0=6.0, r0=30.0, symmetric=True, maxh=3.0, layers=1, kind="layered",
+                      rings={})  # the half: meshed height 3 mm  # fmt: skip
     top = 3.0 * (1.0 - 0.1)
     assert plate_overlap(flow(np.array([0.0, 1.0, top])), cm, 0.1) == 0.0
     assert plate_overlap(flow(np.array([0.0, top + 0.25, top])), cm, 0.1) == pytest.approx(0.25)
@@ -144,10 +146,12 @@ def test_first_crossing_warns_once_and_is_reported():
     # second state on: one RuntimeWarning, and info["plate_crossing"] is that state's compression
     from types import SimpleNamespace
 
+    from fiberflow.fem.mesh import CylinderMesh
     from fiberflow.fem.squeeze import SqueezeProblem
 
     prob = SqueezeProblem.__new__(SqueezeProblem)
-    prob.cm = SimpleNamespace(height=3.0, h0=6.0)
+    prob.cm = CylinderMesh(None, h0=6.0, r0=30.0, symmetric=True, maxh=3.0, layers=1,
+                           kind="layered", rings={})  # the half: meshed height 3 mm  # fmt: skip
     prob.c = np.array([0.0, 0.05, 0.1])
     z = {0: 2.0, 1: 3.0 * 0.95 + 1e-3, 2: 3.0 * 0.9 + 2e-3}
     run = SimpleNamespace(hist={"plate_overlap": []}, info={}, k=0)

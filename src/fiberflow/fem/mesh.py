@@ -64,6 +64,11 @@ class CylinderMesh:
         """Height of the meshed region (``h0/2`` when symmetric)."""
         return self.h0 / 2.0 if self.symmetric else self.h0
 
+    def top_plate(self, compression: float) -> float:
+        """Height (mm) of the top plate above the bottom plate (or the midplane) at
+        ``compression`` (travel over ``h0``): ``height (1 - compression)``."""
+        return self.height * (1.0 - compression)
+
     @property
     def bottom_name(self) -> str:
         """Name of the lower boundary: ``"mid"`` (symmetry plane) or ``"bottom"`` (plate)."""

@@ -73,6 +73,7 @@ __all__ = [
     "cavity_of",
     "charge_points",
     "check_inside",
+    "nodal_ds",
 ]
 
 Array = NDArray[np.float64]
@@ -342,6 +343,15 @@ def check_inside(cavity: Cavity, points: Array) -> None:
 P2_NODES = ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.5, 0.0), (0.5, 0.5), (0.0, 0.5))
 
 
+def nodal_ds(region: str) -> Any:
+    """``ds(region)`` with the rule at the six P2 nodes of each triangle (:data:`P2_NODES`): a
+    boundary term integrated with it acts node by node."""
+    from ngsolve import TRIG, IntegrationRule, ds
+
+    ir = IntegrationRule(points=list(P2_NODES), weights=[1.0 / 12.0] * 6)
+    return ds(region, intrules={TRIG: ir})
+
+
 class WallContact:
     """The charge-wall contact of one run (see the module docstring): active sets, the penalty
     terms on the Stokes solver, the projection onto the walls, the filled fraction and the first
@@ -387,10 +397,9 @@ class WallContact:
     def _attach(self, S: Any, region: str) -> None:
         """Add the penalty to the solver's forms (the compound one and the velocity block) and
         its gap-rate part to the solver's right-hand side."""
-        from ngsolve import TRIG, IfPos, InnerProduct, IntegrationRule, LinearForm, ds
+        from ngsolve import IfPos, InnerProduct, LinearForm
 
-        ir = IntegrationRule(points=list(P2_NODES), weights=[1.0 / 12.0] * 6)
-        dsc = ds(region, intrules={TRIG: ir})
+        dsc = nodal_ds(region)
         (u, _), (v, _) = S.X.TnT()
         uu, vv = S.V.TnT()
         for j in range(len(self.cavity.walls)):

@@ -38,7 +38,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .mold import P2_NODES, PENALTY
+from .boundaries import MovingPlate
+from .mold import PENALTY, nodal_ds
 from .run import Run
 
 __all__ = ["PlateContact", "PlateContactRun"]
@@ -63,7 +64,9 @@ class PlateContact:
         side = {v.nr for el in faces for v in el.vertices}
         # (name, rate of the plate's velocity per unit drive speed); the symmetric half's
         # midplane is no plate
-        self.plates = [("top", -0.5 if cm.symmetric else -1.0)]
+        top = next(bc for bc in flow.S.conditions
+                   if isinstance(bc, MovingPlate) and bc.region == "top")  # fmt: skip
+        self.plates = [("top", top.rate)]
         if not cm.symmetric:
             self.plates.append(("bottom", 0.0))
         self.on_plate = [self._region_vertices(name) for name, _ in self.plates]
@@ -95,18 +98,12 @@ class PlateContact:
                                 for v in el.vertices}), dtype=np.int64)  # fmt: skip
 
     # ---------------------------------------------------------------------------- forms
-    def _rule(self) -> Any:
-        from ngsolve import TRIG, IntegrationRule, ds
-
-        ir = IntegrationRule(points=list(P2_NODES), weights=[1.0 / 12.0] * 6)
-        return ds("side", intrules={TRIG: ir})
-
     def _attach(self, S: Any) -> None:
         """Add the penalty to the solver's forms (compound and velocity block) and the plate's
         velocity to its right-hand side."""
         from ngsolve import IfPos, InnerProduct, LinearForm
 
-        dsc = self._rule()
+        dsc = nodal_ds("side")
         (u, _), (v, _) = S.X.TnT()
         uu, vv = S.V.TnT()
         for j in range(len(self.plates)):
@@ -117,12 +114,16 @@ class PlateContact:
             f += k * self.speed[j] * v[2] * dsc
             S.loads.append(f)
 
+    def _on(self, j: int) -> NDArray[np.bool_]:
+        """Which vertices lie on plate ``j``: its own and those stuck to it."""
+        on = np.zeros(self.flow.nv, dtype=bool)
+        on[self.side[self.stuck == j]] = True
+        on[self.on_plate[j]] = True
+        return on
+
     def _set_indicators(self) -> None:
         for j in range(len(self.plates)):
-            vals = np.zeros(len(self.chi[j].vec))
-            vals[self.side[self.stuck == j]] = 1.0
-            vals[self.on_plate[j]] = 1.0
-            self.chi[j].vec.FV().NumPy()[:] = vals
+            self.chi[j].vec.FV().NumPy()[:] = self._on(j)
 
     def set_speed(self, w_s: float) -> None:
         """The plates' velocities at drive speed ``w_s`` (before each solve)."""
@@ -132,9 +133,7 @@ class PlateContact:
     # ---------------------------------------------------------------------------- steps
     def plate_heights(self, travel: float) -> list[float]:
         """Heights (mm) of the plates after the drive ``travel`` (mm)."""
-        cm = self.cm
-        top = cm.height * (1.0 - travel / cm.h0)
-        return [top, 0.0][: len(self.plates)]
+        return [self.cm.top_plate(travel / self.cm.h0), 0.0][: len(self.plates)]
 
     def after_step(self, d0: Array, s0: float, s1: float) -> None:
         """After an accepted step from travel ``s0`` (displacement ``d0``) to ``s1``: stick the
@@ -184,10 +183,7 @@ class PlateContact:
             d[v] = self.xy_stuck[mine, 0] - fl.xyz0[v, 0]
             d[n1 + v] = self.xy_stuck[mine, 1] - fl.xyz0[v, 1]
             d[2 * n1 + v] = heights[j] - fl.xyz0[v, 2]
-            on = np.zeros(fl.nv, dtype=bool)
-            on[v] = True
-            on[self.on_plate[j]] = True
-            both = on[self.edge_vertices].all(axis=1)
+            both = self._on(j)[self.edge_vertices].all(axis=1)
             d[2 * n1 + fl.nv + self.edges[both]] = 0.0
 
     # ---------------------------------------------------------------------------- outputs
@@ -205,7 +201,7 @@ class PlateContact:
         u = self.flow.S.up.components[0]
         q = self.chi[0].space.TestFunction()  # P1: the hat functions
         k = self.kappa * IfPos(self.chi[0] - 0.75, 1.0, 0.0)
-        f = LinearForm(k * (u[2] - self.speed[0]) * q * self._rule()).Assemble()
+        f = LinearForm(k * (u[2] - self.speed[0]) * q * nodal_ds("side")).Assemble()
         return float(np.sum(f.vec.FV().NumPy()[mine])) * PA_MM2_TO_N
 
     def area(self) -> float:
@@ -213,10 +209,7 @@ class PlateContact:
         vertices are on it): the contact beyond the charge's original top face."""
         from ngsolve import BND, CF, Integrate
 
-        on = np.zeros(self.flow.nv, dtype=bool)
-        on[self.side[self.stuck == 0]] = True
-        on[self.on_plate[0]] = True
-        full = on[self.face_vertices].all(axis=1)
+        full = self._on(0)[self.face_vertices].all(axis=1)
         if not full.any():
             return 0.0
         a = np.asarray(Integrate(CF(1.0), self.flow.mesh, BND, element_wise=True, order=4))

@@ -192,7 +192,7 @@ def plate_overlap(flow: LagrangianFlow, cm: CylinderMesh, compression: float) ->
     reference (:mod:`fiberflow.verify.axisym_squeeze`) shows when this happens and how much the
     force changes with sticking contact (docs/numerics.md)."""
     z = flow.vertex_positions(np.arange(flow.nv))[:, 2] if flow.nv else None
-    top = cm.height * (1.0 - compression)
+    top = cm.top_plate(compression)
     local = None if z is None else max(float(z.max()) - top, -float(z.min()), 0.0)
     return float(_par.maximum(local, flow.comm))
 
