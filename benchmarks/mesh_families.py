@@ -15,6 +15,8 @@ bands overlap.
         --model newtonian   # against the axisymmetric reference: benchmarks/axisym_squeeze.py
     python benchmarks/mesh_families.py --out runs/newt-contact --only layered-rim \
         --model newtonian --plate-contact   # with sticking plate contact
+    python benchmarks/mesh_families.py --out runs/iso --only layered-rim --planar-isotropic
+        # an axisymmetric tensorial case: benchmarks/axisym_squeeze.py --tensorial
 
 The coarse families refine by sqrt 2 from maxh 3-12 mm; the graded OCC ones that resolve the
 thickness (``occ-rim-fine``, ``occ-full-rim``) start at maxh 1.06-1.34 mm and refine by 2^(1/3),
@@ -52,12 +54,17 @@ REPORTED = ("force_initial", "force_half", "force_final", "axis_ratio_final", "a
 QUANTITIES = ("force_initial", "force", "force_final", "axis_ratio_final", "angle_final")
 
 
-def case_text(mesh: str, model: str = "tensorial", contact: bool = False) -> str:
+def case_text(mesh: str, model: str = "tensorial", contact: bool = False,
+              planar_isotropic: bool = False) -> str:  # fmt: skip
     """``examples/noslip_tensorial.toml`` with its ``[mesh]`` table replaced by ``mesh``; for
     ``model = "newtonian"`` its viscosity model replaced (the orientation is then only carried);
-    with ``contact`` the plates' sticking contact on (``plate_contact = true``)."""
+    with ``contact`` the plates' sticking contact on (``plate_contact = true``); with
+    ``planar_isotropic`` the charge starts planar isotropic (``principal = [0.5, 0.5, 0]``), so
+    that the case is axisymmetric (``fiberflow.verify.axisymmetric_squeeze`` with ``A0``)."""
     path = Path(__file__).resolve().parents[1] / "examples" / "noslip_tensorial.toml"
     text = path.read_text()
+    if planar_isotropic:
+        text = text.replace("principal = [0.81, 0.19, 0.0]", "principal = [0.5, 0.5, 0.0]", 1)
     if model != "tensorial":
         text = text.replace('model = "tensorial"', f"model = {model!r}", 1)
         text = text.replace("\nrs = ", "\n# rs = ", 1)
@@ -70,13 +77,13 @@ def case_text(mesh: str, model: str = "tensorial", contact: bool = False) -> str
 
 
 def study(name: str, out: Path, levels: int, model: str = "tensorial",
-          contact: bool = False) -> dict:  # fmt: skip
+          contact: bool = False, planar_isotropic: bool = False) -> dict:  # fmt: skip
     from fiberflow.case import parse_case
     from fiberflow.verify import converge, estimate_convergence
     from fiberflow.verify.converge import ANGLE_ATOL
 
     mesh, _, ratio = FAMILIES[name]
-    case = parse_case(case_text(mesh, model, contact))
+    case = parse_case(case_text(mesh, model, contact, planar_isotropic))
     s = converge(case, out / name, levels=levels, ratio=ratio, time_levels=0,
                  quantities=QUANTITIES, progress=False)  # fmt: skip
     row = {}
@@ -106,11 +113,15 @@ def main() -> None:
                    "with benchmarks/axisym_squeeze.py)")  # fmt: skip
     p.add_argument("--plate-contact", action="store_true",
                    help="the plates' sticking contact on (plate_contact = true)")
+    p.add_argument("--planar-isotropic", action="store_true",
+                   help="start planar isotropic: an axisymmetric tensorial case (compare with "
+                   "benchmarks/axisym_squeeze.py --tensorial)")  # fmt: skip
     a = p.parse_args()
     out = Path(a.out)
     rows = {}
     for name in a.only:
-        rows[name] = study(name, out, a.levels or FAMILIES[name][1], a.model, a.plate_contact)
+        rows[name] = study(name, out, a.levels or FAMILIES[name][1], a.model, a.plate_contact,
+                           a.planar_isotropic)
         for q, r in rows[name].items():
             vals = " / ".join(f"{v:.6g}" for v in r["values"][::-1])
             est, err, order, ok = r["three"]

@@ -4,13 +4,14 @@
 * :mod:`fiberflow.verify.references`: lubricated, Stefan and Gent-Lindley squeeze forces.
 * :mod:`fiberflow.verify.axisym`: an axisymmetric Taylor-Hood Stokes solver for the initial force.
 * :mod:`fiberflow.verify.axisym_squeeze`: the axisymmetric Lagrangian squeeze (the reference for
-  the no-slip force history, with or without sticking plate contact).
+  the no-slip force history, Newtonian or tensorial with an axisymmetric orientation, with or
+  without sticking plate contact).
 * :mod:`fiberflow.verify.converge`: a squeeze case on refined meshes and steps, with error bars
   (``fiberflow converge``).
 """
 
 from .axisym import AxisymmetricResult, axisymmetric_force, axisymmetric_mesh, graded_coordinates
-from .axisym_squeeze import AxisymmetricSqueeze, axisymmetric_squeeze
+from .axisym_squeeze import AxisymmetricFibers, AxisymmetricSqueeze, axisymmetric_squeeze
 from .converge import QUANTITIES, ConvergenceStudy, converge, mesh_levels
 from .estimate import SAFETY_FACTOR, ConvergenceEstimate, estimate_convergence, observed_order
 from .references import (
@@ -30,6 +31,7 @@ __all__ = [
     "GENT_LINDLEY_BETA",
     "QUANTITIES",
     "SAFETY_FACTOR",
+    "AxisymmetricFibers",
     "AxisymmetricResult",
     "AxisymmetricSqueeze",
     "ConvergenceEstimate",

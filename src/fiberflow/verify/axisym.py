@@ -45,6 +45,7 @@ __all__ = [
     "axisymmetric_force",
     "axisymmetric_mesh",
     "graded_coordinates",
+    "mandel_rate",
     "plate_solve",
     "stokes_space",
 ]
@@ -197,15 +198,23 @@ def stokes_space(mesh, bc: str):
     return VectorH1(mesh, order=2, dirichletx=plates_r, dirichlety="mid|top") * H1(mesh, order=1)
 
 
-def plate_solve(X, eta: float, V: float, stuck: dict[int, float] | None = None):
+def plate_solve(X, eta: float, V: float, stuck: dict[int, float] | None = None,
+                viscosity: NDArray | None = None):  # fmt: skip
     """The axisymmetric Stokes solution on the mesh's current geometry (deformed, if a
     deformation is set: the weight ``r`` is the current radius) with the top plate moving at
     ``-V/2`` and the midplane at rest; returns ``(up, force)``, the force (N) on the top plate
     from the dissipation ``F V = 2 * 2 pi int 2 eta eps:eps r dr dz`` of the upper half (module
     docstring). ``stuck``: further velocity dofs held at the given values (free-surface nodes
     that touched the plate and move with it; they are part of the plate, so the force by
-    dissipation includes them)."""
+    dissipation includes them).
+
+    ``viscosity``: an anisotropic law instead of ``2 eta``, the Mandel secant viscosity per
+    element ``(ne, 4, 4)`` (Pa s) on the rate components ``(rr, theta theta, zz, sqrt 2 rz)``
+    (:func:`mandel_rate`): the stress ``tau = V[eps]`` and the dissipation ``eps . V eps``
+    (Taylor-Hood: the p-terms still vanish, so the force is the dissipation for any symmetric
+    ``V``)."""
     from ngsolve import (
+        L2,
         BilinearForm,
         BitArray,
         CoefficientFunction,
@@ -231,8 +240,14 @@ def plate_solve(X, eta: float, V: float, stuck: dict[int, float] | None = None):
         return e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2] + 2 * e1[3] * e2[3]
 
     mesh = X.mesh
+    if viscosity is None:
+        power = 2 * eta * ddot(eps(u), eps(v))
+    else:
+        gV = GridFunction(L2(mesh, order=0, dim=16))
+        gV.vec.FV().NumPy()[:] = np.ascontiguousarray(viscosity, dtype=float).ravel()
+        power = InnerProduct(gV.Reshape((4, 4)) * mandel_rate(u), mandel_rate(v))
     a = BilinearForm(X)
-    a += (2 * eta * ddot(eps(u), eps(v)) - p * div(v) - q * div(u)) * r * dx
+    a += (power - p * div(v) - q * div(u)) * r * dx
     a.Assemble()
     up = GridFunction(X)
     up.components[0].Set(CoefficientFunction((0, -V / 2.0)), definedon=mesh.Boundaries("top"))
@@ -245,6 +260,17 @@ def plate_solve(X, eta: float, V: float, stuck: dict[int, float] | None = None):
     # the discrete dissipation a(u, u) of the half-height (the p-terms vanish, see above)
     half = InnerProduct(up.vec, a.mat * up.vec)
     return up, float(2.0 * 2.0 * math.pi * half / V * 1e-6)
+
+
+def mandel_rate(w):
+    """The rate of deformation of an axisymmetric velocity ``w = (u_r, u_z)`` (no swirl) in
+    Mandel components on ``(r, theta, z)``: ``(d_r u_r, u_r / r, d_z u_z, sqrt 2 (d_z u_r + d_r
+    u_z) / 2)`` (the ``theta z`` and ``r theta`` components vanish), an NGSolve coefficient
+    function of the meridian coordinates ``(x, y) = (r, z)``."""
+    from ngsolve import CoefficientFunction, grad, x
+
+    G = grad(w)
+    return CoefficientFunction((G[0, 0], w[0] / x, G[1, 1], (G[0, 1] + G[1, 0]) / math.sqrt(2)))
 
 
 def _midplane_force(mesh, up, eta: float) -> float:
