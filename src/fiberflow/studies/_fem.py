@@ -247,10 +247,11 @@ class LevelRuns:
 
 #: What the no-slip FE claims leave out (docs/numerics.md section 9, the axisymmetric reference).
 NO_PLATE_CONTACT = ("no-slip plates: the squeeze has no contact between the free surface and the "
-                    "plates; in the axisymmetric Newtonian reference sticking contact raises the "
-                    "force by 1.2 % at 7 % and 7.5-8.8 % at 14 % compression, and the midplane "
-                    "radius at 14 % by 0.3 % (docs/numerics.md, section 9; the case key "
-                    "plate_contact = true adds it)")  # fmt: skip
+                    "plates, and where the free surface next to the rim reaches a plate it passes "
+                    "through it; how much sticking contact would change the force late in the "
+                    "compression is not settled (the axisymmetric reference's meshes that "
+                    "resolve the rolling rim tangle; docs/numerics.md, section 9; the case key "
+                    "plate_contact = true adds the contact)")  # fmt: skip
 
 
 def crossing_notes(runs: LevelRuns, noslip: bool) -> list[str]:
