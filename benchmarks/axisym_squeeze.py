@@ -15,6 +15,7 @@ The paper's cylinder (R = 30 mm, h0 = 6 mm) with a Newtonian charge (eta = 1e5 P
    3D force of every family level against the estimate of 1, or, for runs with
    ``--plate-contact``, against the finest run of 2.
 
+``--grading 1`` (uniform) or 2: meshes that tangle later (``AxisymmetricSqueeze.valid``).
 ``--tensorial``: the same with the paper's tensorial charge (R_s = 100, Folgar-Tucker with
 ``Ci = 0.01``, IBOF) started planar isotropic (``A0 = diag(1/2, 1/2, 0)``), which keeps the
 squeeze axisymmetric (:class:`fiberflow.verify.axisym_squeeze.AxisymmetricFibers`); its 3D
@@ -42,14 +43,14 @@ R, H0, ETA, V, C, N = 30.0, 6.0, 1.0e5, 1.0, 0.14, 14
 REPORTED = (0, 7, 10, 12, 14)  # output states (= % compression)
 
 
-def sweep(divisions: tuple[int, ...], contact: bool,
-          fibers: AxisymmetricFibers | None = None) -> list:  # fmt: skip
+def sweep(divisions: tuple[int, ...], contact: bool, fibers: AxisymmetricFibers | None = None,
+          grading: float = 3.0) -> list:  # fmt: skip
     runs = []
     for n in divisions:
         for sub in (4, 8):
             t = time.perf_counter()
-            r = axisymmetric_squeeze(R, H0, ETA, V, C, N, maxh=H0 / n, substeps=sub,
-                                     contact=contact, fibers=fibers)  # fmt: skip
+            r = axisymmetric_squeeze(R, H0, ETA, V, C, N, maxh=H0 / n, grading=grading,
+                                     substeps=sub, contact=contact, fibers=fibers)  # fmt: skip
             crossed = np.nonzero(r.fold_gap < 0)[0]
             first = f"{r.compression[crossed[0]]:.2f}" if len(crossed) else "-"
             tangled = "-" if r.valid.all() else f"{r.compression[np.argmin(r.valid)]:.2f}"
@@ -114,17 +115,21 @@ def main() -> None:
                    help="the meshes h0/n (default 16 32 64; 128 takes 30-60 min more)")
     p.add_argument("--tensorial", action="store_true",
                    help="the tensorial charge started planar isotropic (module docstring)")
+    p.add_argument("--grading", type=float, default=3.0,
+                   help="the meshes' grading toward the rim corner (1: uniform; milder grading "
+                   "tangles later)")  # fmt: skip
     a = p.parse_args()
     divisions = tuple(a.divisions or ((16, 32) if a.quick else (16, 32, 64)))
     fibers = AxisymmetricFibers() if a.tensorial else None
     print(f"R = {R} mm, h0 = {H0} mm, eta = {ETA:g} Pa s, V = {V} mm/s, no-slip, to {C:.0%}, "
+          f"grading {a.grading:g}, "
           f"{'tensorial ' + repr(fibers) if fibers else 'Newtonian'}; force (N) at "
           f"{', '.join(f'{k} %' for k in REPORTED)}")
     print("1. without plate contact (the 3D engine's model)")
-    free = sweep(divisions, contact=False, fibers=fibers)
+    free = sweep(divisions, contact=False, fibers=fibers, grading=a.grading)
     ref = estimate(free) if len(divisions) >= 3 else None
     print("2. with sticking plate contact")
-    stuck = sweep(divisions, contact=True, fibers=fibers)
+    stuck = sweep(divisions, contact=True, fibers=fibers, grading=a.grading)
     finest = {c: runs[-1][2] for c, runs in (("free", free), ("stuck", stuck))}
     print("  contact over no contact, finest mesh: " + " ".join(
         f"{finest['stuck'].force[k] / finest['free'].force[k] - 1:+.2%}" for k in REPORTED))
