@@ -248,9 +248,10 @@ class LevelRuns:
 #: What the no-slip FE claims leave out (docs/numerics.md section 9, the axisymmetric reference).
 NO_PLATE_CONTACT = ("no-slip plates: the squeeze has no contact between the free surface and the "
                     "plates, and where the free surface next to the rim reaches a plate it passes "
-                    "through it; how much sticking contact would change the force late in the "
-                    "compression is not settled (the axisymmetric reference's meshes that "
-                    "resolve the rolling rim tangle; docs/numerics.md, section 9; the case key "
+                    "through it; in the axisymmetric reference, on its meshes that do not "
+                    "tangle, sticking contact raises the force by about 1 % at 7 % and 7.5 % at "
+                    "14 % compression for a Newtonian charge and by 0.1-0.3 % for a tensorial "
+                    "one started planar isotropic (docs/numerics.md, section 9; the case key "
                     "plate_contact = true adds the contact)")  # fmt: skip
 
 
