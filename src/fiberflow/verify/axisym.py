@@ -228,20 +228,13 @@ def plate_solve(X, eta: float, V: float, stuck: dict[int, float] | None = None,
     (u, p), (v, q) = X.TnT()
     r = x
 
-    def eps(w):  # the components (rr, zz, theta-theta, rz)
-        G = grad(w)
-        return CoefficientFunction((G[0, 0], G[1, 1], w[0] / r, (G[0, 1] + G[1, 0]) / 2))
-
     def div(w):
         G = grad(w)
         return G[0, 0] + G[1, 1] + w[0] / r
 
-    def ddot(e1, e2):  # eps:eps with the shear counted twice
-        return e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2] + 2 * e1[3] * e2[3]
-
     mesh = X.mesh
-    if viscosity is None:
-        power = 2 * eta * ddot(eps(u), eps(v))
+    if viscosity is None:  # eps:eps is the dot product of the Mandel vectors
+        power = 2 * eta * InnerProduct(mandel_rate(u), mandel_rate(v))
     else:
         gV = GridFunction(L2(mesh, order=0, dim=16))
         gV.vec.FV().NumPy()[:] = np.ascontiguousarray(viscosity, dtype=float).ravel()
