@@ -18,9 +18,12 @@ bands overlap.
     python benchmarks/mesh_families.py --out runs/iso --only layered-rim --planar-isotropic
         # an axisymmetric tensorial case: benchmarks/axisym_squeeze.py --tensorial
 
-The coarse families refine by sqrt 2 from maxh 3-12 mm; the graded OCC ones that resolve the
-thickness (``occ-rim-fine``, ``occ-full-rim``) start at maxh 1.06-1.34 mm and refine by 2^(1/3),
-up to about 1M DOFs. The finest levels take 5-40 min each on 2 cores.
+The coarse families refine by sqrt 2 from maxh 3-12 mm; the graded OCC ones with three
+isotropic elements across the half height (``occ-rim-fine``, ``occ-full-rim``) start at maxh
+1.06-1.34 mm and refine by 2^(1/3), up to about 1M DOFs. ``occ-layers-rim`` and
+``occ-full-layers-rim`` are OCC meshes flattened to the graded layered family's sizes
+(``kind = "occ"`` with ``layers``), refined like it. The finest levels take 5-40 min each on 2
+cores. ``layer_sweep.py`` refines the layers alone.
 """
 
 from __future__ import annotations
@@ -43,6 +46,10 @@ FAMILIES: dict[str, tuple[str, int, float]] = {
     "occ-full": ('maxh = 3.0\nkind = "occ"\nsymmetric = false', 4, 2**0.5),
     "occ-rim": ('maxh = 3.0\nkind = "occ"\nrim_maxh = 1.0', 4, 2**0.5),  # rim a third of maxh
     "layered-rim": ("maxh = 3.0\nrim_maxh = 1.0\nlayers = 6", 3, 2**0.5),
+    # unstructured (OCC) tetrahedra with layered-rim's sizes: maxh wide, height / layers thick
+    "occ-layers-rim": ('maxh = 3.0\nkind = "occ"\nrim_maxh = 1.0\nlayers = 6', 3, 2**0.5),
+    "occ-full-layers-rim": ('maxh = 3.0\nkind = "occ"\nrim_maxh = 1.0\nlayers = 12\n'
+                            "symmetric = false", 3, 2**0.5),  # fmt: skip
     "occ-rim-fine": (f'maxh = {FINE_MAXH!r}\nkind = "occ"\nrim_maxh = {FINE_MAXH / 3!r}', 3,
                      FINE_RATIO),  # fmt: skip
     "occ-full-rim": (f'maxh = {FINE_MAXH * FINE_RATIO!r}\nkind = "occ"\n'

@@ -42,6 +42,36 @@ def test_mesh_volume_normals_rings(kind):
         assert np.allclose(np.hypot(xyz[:, 0], xyz[:, 1]), 30.0)
 
 
+def _extents(cm) -> tuple[float, float]:
+    """Median extent of the tetrahedra along the axis and along x."""
+    xyz = np.array([v.point for v in cm.mesh.vertices])
+    el = xyz[np.array([[v.nr for v in e.vertices] for e in cm.mesh.Elements()])]
+    return float(np.median(np.ptp(el[:, :, 2], axis=1))), float(np.median(np.ptp(el[:, :, 0],
+                                                                                   axis=1)))
+
+
+def test_occ_layers_make_thin_tetrahedra():
+    """``layers`` on an OCC mesh: tetrahedra ``height / layers`` thick and still ``maxh`` wide.
+    Measured medians 0.41 / 2.6 mm (layers 6, maxh 3, half height 3 mm) against 3.0 / 1.7 mm
+    isotropic; netgen's sizes are approximate, so the bounds are factors of 2 (the isotropic mesh
+    is one element thick, which they exclude)."""
+    from ngsolve import CF, Integrate
+
+    thin = cylinder_mesh(6.0, 30.0, 3.0, kind="occ", layers=6)
+    dz, dx = _extents(thin)
+    assert thin.layers == 6
+    assert 0.25 < dz < 1.0 and 1.5 < dx < 6.0
+    iso = cylinder_mesh(6.0, 30.0, 3.0, kind="occ")
+    assert iso.layers == 0 and _extents(iso)[0] > 1.5
+    xyz = np.array([v.point for v in thin.mesh.vertices])
+    assert xyz[:, 2].min() == 0.0 and xyz[:, 2].max() == pytest.approx(3.0, abs=1e-12)
+    for ring in thin.rings.values():  # the rim circles, found by height after the scaling
+        assert len(ring) > 50 and np.allclose(np.hypot(*xyz[ring, :2].T), 30.0)
+    thin.mesh.Curve(2)  # onto the true (unstretched) cylinder: the volume to the P2 geometry error
+    vol = Integrate(CF(1.0), thin.mesh)  # measured 6e-6 relative at maxh 6; stretched 10x off
+    assert vol == pytest.approx(np.pi * 30**2 * 3.0, rel=1e-4)
+
+
 def test_layers_through_thickness():
     assert cylinder_mesh(maxh=2.0).layers == 3  # 6 elements through the full 6 mm
     assert cylinder_mesh(maxh=2.0, symmetric=False).layers == 6

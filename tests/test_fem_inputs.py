@@ -35,6 +35,18 @@ def test_estimate_counts_the_rim_grading(maxh, rim, layers):
                                                                rel=0.15)  # fmt: skip
 
 
+@pytest.mark.parametrize(("maxh", "rim", "layers"), [(6.0, None, 4), (3.0, 1.0, 6)])
+def test_estimate_of_an_anisotropic_occ_mesh(maxh, rim, layers):
+    """An OCC mesh with ``layers`` (tetrahedra ``height / layers`` thick): the estimate is a
+    memory guard, within a factor 2 of the real DOFs (measured 1.67 and 0.83)."""
+    from fiberflow.fem.mesh import cylinder_mesh
+
+    kw = Case.from_kwargs("squeeze", bc="noslip", maxh=maxh, rim_maxh=rim, layers=layers,
+                          mesh_kind="occ", progress=False).simulate_kwargs()  # fmt: skip
+    m = cylinder_mesh(maxh=maxh, layers=layers, rim_maxh=rim, kind="occ").mesh
+    assert 0.5 < estimate_size(kw, maxh, None).dofs / (3 * (m.nv + m.nedge) + m.nv) < 2.0
+
+
 def test_huge_mesh_is_refused_before_meshing():
     with pytest.raises(ValueError, match=r"GiB are available.*--force"):
         simulate(paper_A0(), maxh=0.01, layers=3, progress=False)

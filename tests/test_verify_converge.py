@@ -70,6 +70,13 @@ def test_unstructured_levels_have_no_layers():
     assert [m["h"] for m in lv] == [20.0, 10.0, 5.0]  # the isotropic mesh's size is its maxh
 
 
+def test_anisotropic_unstructured_levels_refine_their_layers():
+    """An OCC mesh with ``layers`` is refined like a layered one: layers and ``h`` scale too."""
+    occ = CASE.replace("layers = 1", 'layers = 1\nkind = "occ"')
+    assert mesh_levels(parse_case(occ), levels=3, ratio=2.0) == mesh_levels(
+        parse_case(CASE), levels=3, ratio=2.0)
+
+
 def test_converge_writes_the_named_quantities_and_reuses_runs(tmp_path):
     study = converge(parse_case(CASE), tmp_path, levels=3, time_levels=3)
     data = json.loads((tmp_path / "convergence.json").read_text())

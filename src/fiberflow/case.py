@@ -810,7 +810,8 @@ class Numerics:
         "corner is singular)", number(0, lo_open=True), ("squeeze",), toml="mesh.rim_maxh",
         unit="mm", auto="maxh (no grading)")  # fmt: skip
     layers: int | None = param(
-        None, "element layers through the (half) thickness (disk: prism layers, even)",
+        None, "element layers through the (half) thickness (disk: prism layers, even; occ: "
+        "tetrahedra that thick, without: isotropic)",
         integer(1, 200), FE, toml="mesh.layers", defaults={"disk": 4},
         auto="4 through the full thickness")  # fmt: skip
     mesh_kind: str = param(

@@ -11,7 +11,15 @@ The sample is a cylinder of height ``h0`` and radius ``r0`` (mm). Two mesh kinds
   through the thickness) without refining in-plane. Over the full height the layers below
   mid-height use the reflected rule, so the mesh is the mirror image of itself about ``x3 = h0/2``
   and a full-height run equals the symmetric half-height run (docs/numerics.md §9).
-* ``"occ"``: netgen's unstructured tetrahedral mesh of the OCC cylinder (isotropic ``maxh``).
+* ``"occ"``: netgen's unstructured tetrahedral mesh of the OCC cylinder, isotropic (``maxh``) or,
+  with ``layers``, anisotropic: netgen meshes the cylinder stretched along its axis by
+  ``s = maxh layers / height`` and the mesh is scaled back by ``1 / s``, so its tetrahedra are
+  about ``maxh`` wide and ``height / layers`` thick (``rim_maxh`` and ``rim_maxh / s`` at the rim)
+  with no layer structure. Flattening a shape-regular mesh opens its dihedral angles (at
+  ``s = 6`` a median largest angle of 144 degrees, against 90 for the split prisms), and such
+  meshes are less accurate at the same sizes (docs/numerics.md §9: 0.6 % in the no-slip force at
+  14 % compression): they are for mesh studies; the layered kind is the accurate way through a
+  thin charge.
 
 With ``symmetric=True`` only the upper half ``0 <= x3 <= h0/2`` is meshed and ``x3 = 0`` is the
 midplane symmetry plane (boundary ``"mid"``). The reflection ``x3 -> -x3`` is an exact symmetry when
@@ -236,16 +244,30 @@ def _layered(h: float, r0: float, maxh: float, layers: int, bottom: str, child: 
     return m, prism_rings(ring, len(pts), h, layers, bottom)[0]
 
 
-def _occ(h: float, r0: float, maxh: float, bottom: str, rim_maxh: float | None = None):
+def _stretch(h: float, maxh: float, layers: int | None) -> float:
+    """Axial stretch ``s`` of the OCC cylinder of height ``h`` for tetrahedra ``h / layers``
+    thick at in-plane size ``maxh`` (module docstring); 1 without ``layers`` (isotropic)."""
+    return 1.0 if layers is None else maxh * layers / h
+
+
+def _occ(h: float, r0: float, maxh: float, bottom: str, rim_maxh: float | None = None,
+         layers: int | None = None):  # fmt: skip
     from netgen.occ import Axes, Cylinder, OCCGeometry, X, Z
 
-    cyl = Cylinder(Axes((0, 0, 0), n=Z, h=X), r=r0, h=h)
-    if rim_maxh is not None:  # the rim circles (and the seam), netgen grading inward
-        cyl.edges.maxh = rim_maxh
-    cyl.faces.name = "side"
-    cyl.faces.Min(Z).name = bottom
-    cyl.faces.Max(Z).name = "top"
-    m = OCCGeometry(cyl).GenerateMesh(maxh=maxh)
+    def cylinder(height: float) -> OCCGeometry:
+        cyl = Cylinder(Axes((0, 0, 0), n=Z, h=X), r=r0, h=height)
+        if rim_maxh is not None:  # the rim circles (and the seam), netgen grading inward
+            cyl.edges.maxh = rim_maxh
+        cyl.faces.name = "side"
+        cyl.faces.Min(Z).name = bottom
+        cyl.faces.Max(Z).name = "top"
+        return OCCGeometry(cyl)
+
+    s = _stretch(h, maxh, layers)
+    m = cylinder(h * s).GenerateMesh(maxh=maxh)
+    if s != 1.0:  # scale back (a view of netgen's points); curving then uses the true cylinder
+        m.Coordinates()[:, 2] /= s
+        m.SetGeometry(cylinder(h))
     return m, {}
 
 
@@ -276,7 +298,9 @@ def cylinder_mesh(
     ``maxh`` is the in-plane element size; ``layers`` the number of element layers through the
     meshed height (default: ``max(3, ceil(height / (maxh / 2)))`` for the full height, half of it
     with ``symmetric``, at least 2), so that no-slip shear layers see at least three elements
-    through the full thickness (docs/theory.md section 5).
+    through the full thickness (docs/theory.md section 5). For ``kind="occ"``, ``layers`` makes
+    the tetrahedra about ``height / layers`` thick (module docstring); without it they are
+    isotropic.
 
     ``comm``: an mpi4py communicator with more than one rank: rank 0 builds the mesh and
     distributes it (:func:`fiberflow.fem.parallel.distribute_mesh`); every rank gets its piece.
@@ -293,6 +317,7 @@ def cylinder_mesh(
 
     h = h0 / 2.0 if symmetric else h0
     bottom = "mid" if symmetric else "bottom"
+    occ_layers = layers  # the OCC kind is isotropic unless layers are given
     if layers is None:
         full = max(3, math.ceil(h0 / (maxh / 2.0)))
         layers = max(2, math.ceil(full / 2)) if symmetric else full
@@ -305,8 +330,8 @@ def cylinder_mesh(
     def build(child: bool = comm is None):  # (netgen mesh, rings by serial vertex number)
         if kind == "layered":
             return _layered(h, r0, maxh, layers, bottom, child, rim_maxh)
-        area = 2 * math.pi * r0 * (r0 + h)
-        return interruptible(lambda: _occ(h, r0, maxh, bottom, rim_maxh), occ=True,
+        area = 2 * math.pi * r0 * (r0 + h * _stretch(h, maxh, occ_layers))
+        return interruptible(lambda: _occ(h, r0, maxh, bottom, rim_maxh, occ_layers), occ=True,
                              child=child and large(area, rim_maxh or maxh))
 
     if comm is not None:  # rank 0 builds, every rank gets its piece; rings by height only
@@ -318,7 +343,7 @@ def cylinder_mesh(
         ngmesh, rings = build()
     mesh = Mesh(ngmesh)
     if kind == "occ":
-        layers = 0
+        layers = occ_layers or 0
         rings = _occ_rings(mesh, h, r0, bottom) if comm is None else {}
     return CylinderMesh(mesh, h0, r0, symmetric, maxh, layers, kind, rings, heights, comm)
 

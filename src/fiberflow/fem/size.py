@@ -21,7 +21,9 @@ class SizeEstimate:
     fitted to meshes of 2k-80k DOFs to 10 %). A layered mesh with ``rim_maxh`` has, per layer,
     ``1.3 * 2 pi r0 int (1/h(d)^2 - 1/maxh^2) dd`` more cells, the size ``h = rim_maxh + g d``
     growing with the distance ``d`` from the rim at netgen's grading ``g`` (0.5) up to ``maxh``
-    (the 1.3 fitted to rim sizes of 1/16 to 1/3 of ``maxh``, to 10 %). Memory: the direct solver
+    (the 1.3 fitted to rim sizes of 1/16 to 1/3 of ``maxh``, to 10 %). OCC meshes use the same
+    count with ``dz = maxh`` (isotropic) or ``height / layers`` (anisotropic) and no rim band:
+    0.8-1.7 times their real DOFs (measured at maxh 3-6, layers 3-8). Memory: the direct solver
     (UMFPACK) measured 1.22 GiB at 62.7k DOFs growing as ``n^1.4`` (15.7 GiB at 374k); the
     iterative solver 17 kB per DOF (sparse Cholesky factor; PARDISO less). Both as measured on
     this project's machines.
@@ -41,7 +43,8 @@ def estimate_size(kw: dict, maxh: float, charge: Outline | None) -> SizeEstimate
     height = kw["h0"] / 2.0 if kw["symmetric"] else kw["h0"]
     area = charge.area if charge is not None else math.pi * kw["r0"] ** 2
     layers = kw["layers"] or max(2, math.ceil(height / (maxh / 2.0)))
-    dz = maxh if kw["mesh_kind"] == "occ" else height / layers
+    isotropic = kw["mesh_kind"] == "occ" and not kw["layers"]
+    dz = maxh if isotropic else height / layers
     cells = area * height / (maxh**2 * dz)
     rim = kw.get("rim_maxh")
     if rim is not None and charge is None and kw["mesh_kind"] != "occ":

@@ -11,7 +11,10 @@ and flags quantities that do not converge monotonically.
 Mesh size of a level: ``h = (maxh^2 dz)^(1/3)`` with ``dz`` the layer thickness, the edge of a
 cube of the elements' volume scale (rounding the layer count makes the through-thickness ratio
 differ from the in-plane one; the estimator takes varying ratios); ``h = maxh`` for the
-unstructured ``"occ"`` mesh. Step size: the compression per
+isotropic unstructured ``"occ"`` mesh (an OCC mesh with ``layers`` counts as layered). An
+isotropic mesh refines the thickness only as it refines in plane: on a thin no-slip charge its
+affordable levels can all be under-resolved through the thickness, and agree with each other
+all the same (docs/numerics.md §9, mesh families). Step size: the compression per
 step. Each run lives in its own folder and is resumed from its checkpoint, so a finished level is
 reused.
 
@@ -82,7 +85,9 @@ def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5, *,
     The case's mesh is the coarsest level (refined by ``ratio^k``), or with ``finest`` the finest
     one (coarsened: ``maxh ratio^k`` and ``layers / ratio^k``, rounded up, at least 1). A rim
     size (``rim_maxh``, a graded mesh) scales with ``maxh``, so that every level is the same
-    graded mesh refined uniformly; ``h`` stays the size away from the rim.
+    graded mesh refined uniformly; ``h`` stays the size away from the rim. An isotropic OCC mesh
+    (``mesh_kind = "occ"`` without ``layers``) has ``h = maxh``; a layered or an anisotropic OCC
+    one ``h = (maxh^2 height / layers)^(1/3)``.
     """
     if levels < 3:
         raise ValueError(f"levels must be at least 3 (an observed order needs three), got {levels}")
@@ -91,14 +96,14 @@ def mesh_levels(case: Any, levels: int = 4, ratio: float = 2**0.5, *,
     kw = case.simulate_kwargs()
     maxh0, layers0 = _default_mesh(kw)
     height = kw["h0"] / 2.0 if kw["symmetric"] else kw["h0"]
-    layered = kw.get("mesh_kind", "layered") == "layered"
+    isotropic = kw.get("mesh_kind", "layered") == "occ" and kw["layers"] is None
     rim0 = kw.get("rim_maxh")
     out = []
     for k in range(levels):
         j = k - (levels - 1) if finest else k
         maxh = maxh0 / ratio**j
         rim = None if rim0 is None else rim0 / ratio**j
-        if not layered:  # an unstructured mesh has no layers: maxh is its size
+        if isotropic:  # an isotropic unstructured mesh has no layers: maxh is its size
             out.append({"maxh": maxh, "layers": None, "rim_maxh": rim, "h": maxh})
             continue
         layers = max(1, math.ceil(layers0 * ratio**j - 1e-9))
