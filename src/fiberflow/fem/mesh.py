@@ -251,7 +251,9 @@ def _stretch(h: float, maxh: float, layers: int | None) -> float:
 
 
 def _occ(h: float, r0: float, maxh: float, bottom: str, rim_maxh: float | None = None,
-         layers: int | None = None):  # fmt: skip
+         s: float = 1.0):  # fmt: skip
+    """The OCC mesh of the cylinder, meshed stretched by ``s`` along its axis and scaled back
+    (:func:`_stretch`)."""
     from netgen.occ import Axes, Cylinder, OCCGeometry, X, Z
 
     def cylinder(height: float) -> OCCGeometry:
@@ -263,7 +265,6 @@ def _occ(h: float, r0: float, maxh: float, bottom: str, rim_maxh: float | None =
         cyl.faces.Max(Z).name = "top"
         return OCCGeometry(cyl)
 
-    s = _stretch(h, maxh, layers)
     m = cylinder(h * s).GenerateMesh(maxh=maxh)
     if s != 1.0:  # scale back (a view of netgen's points); curving then uses the true cylinder
         m.Coordinates()[:, 2] /= s
@@ -317,7 +318,8 @@ def cylinder_mesh(
 
     h = h0 / 2.0 if symmetric else h0
     bottom = "mid" if symmetric else "bottom"
-    occ_layers = layers  # the OCC kind is isotropic unless layers are given
+    s = _stretch(h, maxh, layers)  # before the default: the OCC kind is isotropic without layers
+    occ_layers = layers
     if layers is None:
         full = max(3, math.ceil(h0 / (maxh / 2.0)))
         layers = max(2, math.ceil(full / 2)) if symmetric else full
@@ -330,8 +332,8 @@ def cylinder_mesh(
     def build(child: bool = comm is None):  # (netgen mesh, rings by serial vertex number)
         if kind == "layered":
             return _layered(h, r0, maxh, layers, bottom, child, rim_maxh)
-        area = 2 * math.pi * r0 * (r0 + h * _stretch(h, maxh, occ_layers))
-        return interruptible(lambda: _occ(h, r0, maxh, bottom, rim_maxh, occ_layers), occ=True,
+        area = 2 * math.pi * r0 * (r0 + h * s)
+        return interruptible(lambda: _occ(h, r0, maxh, bottom, rim_maxh, s), occ=True,
                              child=child and large(area, rim_maxh or maxh))
 
     if comm is not None:  # rank 0 builds, every rank gets its piece; rings by height only
